@@ -1,0 +1,1 @@
+//! Env checker.

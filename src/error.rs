@@ -1,0 +1,119 @@
+//! The crate's one error type.
+//!
+//! Every message names the field, the value and what is allowed, e.g.
+//! `gamma = 1.5: must be in [0, 1]`, so a CLI user or a notebook reader can fix the input
+//! without reading a backtrace.
+
+use std::fmt::Display;
+
+/// Everything that can go wrong in rlbook, as one typed error.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A configuration value, argument or input field outside what is allowed.
+    #[error("{field} = {value}: {allowed}")]
+    Invalid {
+        /// The name of the field, e.g. `gamma` or `actions[3]`.
+        field: String,
+        /// The offending value, as the user wrote it.
+        value: String,
+        /// What would have been accepted, e.g. `must be in [0, 1]`.
+        allowed: String,
+    },
+    /// An environment was used out of protocol (e.g. stepped after its episode ended).
+    #[error("{env}: {message}")]
+    EnvUsage {
+        /// Environment id.
+        env: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// A training quantity became NaN or infinite.
+    #[error("non-finite {quantity} at iteration {iteration}")]
+    NonFinite {
+        /// Which quantity (loss, gradient, parameter, observation).
+        quantity: String,
+        /// The iteration at which it was first seen.
+        iteration: usize,
+    },
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path involved.
+        path: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A JSON document did not parse or did not match its schema.
+    #[error("{what}: {message}")]
+    Json {
+        /// The file or argument that held the JSON.
+        what: String,
+        /// serde_json's description, with line and column.
+        message: String,
+    },
+    /// A plot could not be drawn.
+    #[error("plot {path}: {message}")]
+    Plot {
+        /// The output path.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Short for `std::result::Result<T, rlbook::Error>`.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// An [`Error::Invalid`] from the field name, the value and the rule it broke.
+    pub fn invalid(field: impl Into<String>, value: impl Display, allowed: impl Into<String>) -> Self {
+        Error::Invalid {
+            field: field.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+
+    /// An [`Error::Io`] for `path`.
+    pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().display().to_string(),
+            source,
+        }
+    }
+
+    /// An [`Error::Json`] naming what held the JSON.
+    pub fn json(what: impl Into<String>, err: impl Display) -> Self {
+        Error::Json {
+            what: what.into(),
+            message: err.to_string(),
+        }
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub fn check_positive(field: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(field, value, "must be a finite number > 0"))
+    }
+}
+
+/// Checks that `value` lies in the closed interval `[lo, hi]` (NaN is rejected).
+pub fn check_in_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(Error::invalid(field, value, format!("must be in [{lo}, {hi}]")))
+    }
+}
+
+/// Checks that a count is at least `min`.
+pub fn check_at_least(field: &str, value: usize, min: usize) -> Result<()> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(Error::invalid(field, value, format!("must be at least {min}")))
+    }
+}
