@@ -16,6 +16,7 @@
 pub mod dist;
 pub mod env;
 pub mod error;
+pub mod exact;
 pub mod linalg;
 pub mod nn;
 pub mod optim;
