@@ -20,5 +20,9 @@ pub mod exact;
 pub mod linalg;
 pub mod nn;
 pub mod optim;
+pub mod pg;
+pub mod policy;
+pub mod replay;
+pub mod rollout;
 
 pub use error::{Error, Result};

@@ -1,0 +1,114 @@
+//! First-order optimizers on a flat parameter vector, gradient-norm clipping and the learning-rate
+//! schedule.
+//!
+//! Every optimizer **minimizes**: it moves against the gradient it is given. Policy-gradient
+//! methods, which ascend `J`, pass the gradient of the loss `−J`.
+
+use nalgebra::DVector;
+
+use crate::error::{check_in_range, check_positive, Result};
+
+/// Plain gradient descent: `θ ← θ − α g`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Sgd {
+    /// Step size `α`.
+    pub lr: f64,
+}
+
+impl Sgd {
+    /// Checked constructor (`lr > 0`).
+    pub fn new(lr: f64) -> Result<Self> {
+        check_positive("lr", lr)?;
+        Ok(Sgd { lr })
+    }
+
+    /// One step.
+    pub fn step(&mut self, params: &mut DVector<f64>, grad: &DVector<f64>) {
+        params.axpy(-self.lr, grad, 1.0);
+    }
+}
+
+/// Adam (Kingma & Ba 2015) with bias correction:
+///
+/// `m ← β₁m + (1−β₁)g`, `v ← β₂v + (1−β₂)g²`,
+/// `θ ← θ − α · m̂ / (√v̂ + ε)` with `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`.
+///
+/// `ε` matters in RL: PyTorch's default is 1e-8, CleanRL's PPO uses 1e-5.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Adam {
+    /// Step size `α` (may be changed between steps by a schedule).
+    pub lr: f64,
+    /// First-moment decay `β₁`.
+    pub beta1: f64,
+    /// Second-moment decay `β₂`.
+    pub beta2: f64,
+    /// Denominator guard `ε`.
+    pub eps: f64,
+    m: DVector<f64>,
+    v: DVector<f64>,
+    t: u64,
+}
+
+impl Adam {
+    /// Adam for `n` parameters with `β = (0.9, 0.999)`.
+    pub fn new(n: usize, lr: f64, eps: f64) -> Result<Self> {
+        check_positive("lr", lr)?;
+        check_positive("adam_eps", eps)?;
+        Ok(Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps,
+            m: DVector::zeros(n),
+            v: DVector::zeros(n),
+            t: 0,
+        })
+    }
+
+    /// Overrides `β₁, β₂` (each in [0, 1)).
+    pub fn with_betas(mut self, beta1: f64, beta2: f64) -> Result<Self> {
+        check_in_range("beta1", beta1, 0.0, 1.0 - f64::EPSILON)?;
+        check_in_range("beta2", beta2, 0.0, 1.0 - f64::EPSILON)?;
+        self.beta1 = beta1;
+        self.beta2 = beta2;
+        Ok(self)
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.t
+    }
+
+    /// One step.
+    pub fn step(&mut self, params: &mut DVector<f64>, grad: &DVector<f64>) {
+        self.t += 1;
+        let bc1 = 1.0 - self.beta1.powi(self.t as i32);
+        let bc2 = 1.0 - self.beta2.powi(self.t as i32);
+        for i in 0..params.len() {
+            let g = grad[i];
+            self.m[i] = self.beta1 * self.m[i] + (1.0 - self.beta1) * g;
+            self.v[i] = self.beta2 * self.v[i] + (1.0 - self.beta2) * g * g;
+            let m_hat = self.m[i] / bc1;
+            let v_hat = self.v[i] / bc2;
+            params[i] -= self.lr * m_hat / (v_hat.sqrt() + self.eps);
+        }
+    }
+}
+
+/// Rescales `grad` in place so that `‖grad‖₂ ≤ max_norm`; returns the norm before clipping.
+pub fn clip_grad_norm(grad: &mut DVector<f64>, max_norm: f64) -> f64 {
+    let norm = grad.norm();
+    if norm > max_norm {
+        *grad *= max_norm / (norm + 1e-6);
+    }
+    norm
+}
+
+/// Linear annealing to zero over `total` iterations, as CleanRL anneals PPO's learning rate:
+/// `α_k = α₀ · (1 − k/total)` for iteration `k = 0, 1, …, total−1`.
+pub fn linear_anneal(lr0: f64, iteration: usize, total: usize) -> f64 {
+    if total == 0 {
+        return lr0;
+    }
+    lr0 * (1.0 - iteration.min(total) as f64 / total as f64)
+}

@@ -15,8 +15,8 @@ pub mod classic;
 pub mod tabular;
 mod vec_env;
 
-// pub use checker::check_env;
-// pub use vec_env::{VecEnv, VecStep};
+pub use checker::check_env;
+pub use vec_env::{VecEnv, VecStep};
 
 use crate::error::{Error, Result};
 
@@ -342,4 +342,33 @@ impl EpisodeStats {
 
 fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Short names accepted by [`make`], with the registry ids they stand for.
+pub const ENV_NAMES: &[(&str, &str)] = &[
+    ("cartpole", "CartPole-v1"),
+    ("pendulum", "Pendulum-v1"),
+    ("acrobot", "Acrobot-v1"),
+];
+
+/// Builds an env by short name or registry id with its registry time limit applied, as
+/// gymnasium's `make` does.
+pub fn make(name: &str) -> Result<Box<dyn Env>> {
+    let short = ENV_NAMES
+        .iter()
+        .find(|(short, id)| name.eq_ignore_ascii_case(short) || name == *id)
+        .map(|(short, _)| *short);
+    match short {
+        Some("cartpole") => Ok(Box::new(TimeLimit::new(classic::CartPole::new(), 500)?)),
+        Some("pendulum") => Ok(Box::new(TimeLimit::new(classic::Pendulum::new(), 200)?)),
+        Some("acrobot") => Ok(Box::new(TimeLimit::new(classic::Acrobot::new(), 500)?)),
+        _ => {
+            let names: Vec<&str> = ENV_NAMES.iter().map(|(s, _)| *s).collect();
+            Err(Error::invalid(
+                "env",
+                name,
+                format!("must be one of {}", names.join(", ")),
+            ))
+        }
+    }
 }

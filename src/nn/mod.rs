@@ -1,1 +1,331 @@
-//! MLP
+//! A multilayer perceptron on nalgebra, with hand-derived gradients.
+//!
+//! A batch is a matrix whose **columns are samples** (`in_dim × batch`), so each layer is one
+//! matrix product `Z = W X + b 1ᵀ`. Three passes are provided:
+//!
+//! - [`Mlp::forward`]: `Y = f_L(W_L … f_1(W_1 X + b_1) … + b_L)`;
+//! - [`Mlp::backward`]: the vector-Jacobian product `(∂Y/∂θ)ᵀ Ȳ` and `(∂Y/∂X)ᵀ Ȳ` for an upstream
+//!   gradient `Ȳ` (reverse mode, what a loss gradient needs);
+//! - [`Mlp::jvp`]: the Jacobian-vector product `(∂Y/∂θ) v` (forward mode, what a Fisher-vector
+//!   product `Jᵀ M J v` needs).
+//!
+//! Parameters can be read and written as one flat vector ([`Mlp::params`], [`Mlp::set_params`]):
+//! layer by layer, each weight matrix in column-major order followed by its bias.
+
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::error::{Error, Result};
+
+/// Element-wise nonlinearity applied after a dense layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Activation {
+    /// `tanh(z)`, derivative `1 − tanh²(z)`.
+    Tanh,
+    /// `max(z, 0)`, derivative `1[z > 0]`.
+    Relu,
+    /// `z`, derivative 1 (the output layer of a policy or value head).
+    Identity,
+}
+
+impl Activation {
+    fn apply(self, z: f64) -> f64 {
+        match self {
+            Activation::Tanh => z.tanh(),
+            Activation::Relu => z.max(0.0),
+            Activation::Identity => z,
+        }
+    }
+
+    /// Derivative expressed through the pre-activation `z` and the output `a = f(z)`.
+    fn derivative(self, z: f64, a: f64) -> f64 {
+        match self {
+            Activation::Tanh => 1.0 - a * a,
+            Activation::Relu => {
+                if z > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Activation::Identity => 1.0,
+        }
+    }
+}
+
+/// One dense layer `z = W x + b` followed by an activation.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Dense {
+    /// Weights, `out × in`.
+    pub w: DMatrix<f64>,
+    /// Bias, length `out`.
+    pub b: DVector<f64>,
+    /// Nonlinearity after the affine map.
+    pub activation: Activation,
+}
+
+/// A stack of dense layers.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Mlp {
+    /// The layers, input to output.
+    pub layers: Vec<Dense>,
+}
+
+/// What [`Mlp::forward_cached`] keeps for the backward pass: each layer's input and
+/// pre-activation, and the network output.
+#[derive(Debug, Clone)]
+pub struct MlpCache {
+    inputs: Vec<DMatrix<f64>>,
+    pre_activations: Vec<DMatrix<f64>>,
+    /// The network output `Y`.
+    pub output: DMatrix<f64>,
+}
+
+/// An orthogonal `rows × cols` matrix scaled by `gain` (orthonormal rows or columns, whichever are
+/// fewer), as `torch.nn.init.orthogonal_` draws it: QR of a Gaussian matrix with the signs of R's
+/// diagonal folded into Q so that the distribution is uniform (Haar).
+pub fn orthogonal<R: Rng + ?Sized>(
+    rows: usize,
+    cols: usize,
+    gain: f64,
+    rng: &mut R,
+) -> DMatrix<f64> {
+    let (m, n) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
+    let a = DMatrix::from_fn(m, n, |_, _| StandardNormal.sample(rng));
+    let qr = a.qr();
+    let mut q = qr.q();
+    let r = qr.r();
+    for j in 0..n {
+        if r[(j, j)] < 0.0 {
+            q.column_mut(j).neg_mut();
+        }
+    }
+    let q = if rows >= cols { q } else { q.transpose() };
+    q * gain
+}
+
+impl Mlp {
+    /// A network with layer widths `sizes` (`[in, hidden…, out]`), `hidden` activations on every
+    /// layer but the last, `output` on the last; weights orthogonal with gain √2 on hidden layers
+    /// and `output_gain` on the last, biases zero (the CleanRL/PPO initialisation).
+    pub fn new<R: Rng + ?Sized>(
+        sizes: &[usize],
+        hidden: Activation,
+        output: Activation,
+        output_gain: f64,
+        rng: &mut R,
+    ) -> Result<Self> {
+        if sizes.len() < 2 {
+            return Err(Error::invalid(
+                "layer sizes",
+                format!("{sizes:?}"),
+                "need at least an input and an output size",
+            ));
+        }
+        if let Some(i) = sizes.iter().position(|&s| s == 0) {
+            return Err(Error::invalid(
+                format!("layer sizes[{i}]"),
+                0,
+                "every layer needs at least one unit",
+            ));
+        }
+        crate::error::check_in_range("output_gain", output_gain, 0.0, f64::MAX)?;
+        let last = sizes.len() - 2;
+        let layers = sizes
+            .windows(2)
+            .enumerate()
+            .map(|(i, io)| {
+                let (gain, activation) = if i == last {
+                    (output_gain, output)
+                } else {
+                    (std::f64::consts::SQRT_2, hidden)
+                };
+                Dense {
+                    w: orthogonal(io[1], io[0], gain, rng),
+                    b: DVector::zeros(io[1]),
+                    activation,
+                }
+            })
+            .collect();
+        Ok(Mlp { layers })
+    }
+
+    /// Input width.
+    pub fn in_dim(&self) -> usize {
+        self.layers[0].w.ncols()
+    }
+
+    /// Output width.
+    pub fn out_dim(&self) -> usize {
+        self.layers[self.layers.len() - 1].w.nrows()
+    }
+
+    /// Number of parameters (all weights and biases).
+    pub fn n_params(&self) -> usize {
+        self.layers.iter().map(|l| l.w.len() + l.b.len()).sum()
+    }
+
+    fn affine(layer: &Dense, x: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut z = &layer.w * x;
+        for mut col in z.column_iter_mut() {
+            col += &layer.b;
+        }
+        z
+    }
+
+    /// `Y = f(X)` for a batch `X` (`in_dim × batch`).
+    pub fn forward(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut a = x.clone();
+        for layer in &self.layers {
+            let act = layer.activation;
+            a = Self::affine(layer, &a).map(|z| act.apply(z));
+        }
+        a
+    }
+
+    /// Output for a single input vector.
+    pub fn forward_one(&self, x: &[f64]) -> DVector<f64> {
+        let xm = DMatrix::from_column_slice(x.len(), 1, x);
+        self.forward(&xm).column(0).into_owned()
+    }
+
+    /// Forward pass that keeps what [`Mlp::backward`] needs.
+    pub fn forward_cached(&self, x: &DMatrix<f64>) -> MlpCache {
+        let mut inputs = Vec::with_capacity(self.layers.len());
+        let mut pre_activations = Vec::with_capacity(self.layers.len());
+        let mut a = x.clone();
+        for layer in &self.layers {
+            let z = Self::affine(layer, &a);
+            let act = layer.activation;
+            let next = z.map(|v| act.apply(v));
+            inputs.push(a);
+            pre_activations.push(z);
+            a = next;
+        }
+        MlpCache {
+            inputs,
+            pre_activations,
+            output: a,
+        }
+    }
+
+    /// Reverse mode: given `Ȳ = ∂ℓ/∂Y` (same shape as the output), returns `∂ℓ/∂θ` as a flat
+    /// vector (summed over the batch) and `∂ℓ/∂X`.
+    ///
+    /// Per layer, with `Z = W X + b`, `A = f(Z)`: `Z̄ = Ā ⊙ f'(Z)`, `W̄ = Z̄ Xᵀ`,
+    /// `b̄ = Z̄ 1`, `X̄ = Wᵀ Z̄`.
+    pub fn backward(&self, cache: &MlpCache, dy: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+        let mut grad = DVector::zeros(self.n_params());
+        let offsets = self.offsets();
+        let mut upstream = dy.clone();
+        for (l, layer) in self.layers.iter().enumerate().rev() {
+            let z = &cache.pre_activations[l];
+            let a = if l + 1 < self.layers.len() {
+                &cache.inputs[l + 1]
+            } else {
+                &cache.output
+            };
+            let act = layer.activation;
+            let dz = DMatrix::from_fn(z.nrows(), z.ncols(), |i, j| {
+                upstream[(i, j)] * act.derivative(z[(i, j)], a[(i, j)])
+            });
+            let dw = &dz * cache.inputs[l].transpose();
+            let db = dz.column_sum();
+            let o = offsets[l];
+            grad.rows_mut(o, dw.len()).copy_from_slice(dw.as_slice());
+            grad.rows_mut(o + dw.len(), db.len()).copy_from(&db);
+            upstream = layer.w.transpose() * dz;
+        }
+        (grad, upstream)
+    }
+
+    /// Forward mode: `(Y, Ẏ)` with `Ẏ = (∂Y/∂θ) v` for a parameter tangent `v` (flat, same layout
+    /// as [`Mlp::params`]).
+    ///
+    /// Per layer: `Ż = Ẇ X + W Ẋ + ḃ`, `Ȧ = f'(Z) ⊙ Ż`, starting from `Ẋ = 0`.
+    pub fn jvp(&self, x: &DMatrix<f64>, v: &DVector<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let offsets = self.offsets();
+        let mut a = x.clone();
+        let mut da = DMatrix::zeros(x.nrows(), x.ncols());
+        for (l, layer) in self.layers.iter().enumerate() {
+            let (dw, db) = self.split_layer(v, offsets[l], l);
+            let z = Self::affine(layer, &a);
+            let mut dz = &dw * &a + &layer.w * &da;
+            for mut col in dz.column_iter_mut() {
+                col += &db;
+            }
+            let act = layer.activation;
+            let next = z.map(|v| act.apply(v));
+            da = DMatrix::from_fn(z.nrows(), z.ncols(), |i, j| {
+                dz[(i, j)] * act.derivative(z[(i, j)], next[(i, j)])
+            });
+            a = next;
+        }
+        (a, da)
+    }
+
+    fn offsets(&self) -> Vec<usize> {
+        let mut o = 0;
+        self.layers
+            .iter()
+            .map(|l| {
+                let start = o;
+                o += l.w.len() + l.b.len();
+                start
+            })
+            .collect()
+    }
+
+    fn split_layer(
+        &self,
+        v: &DVector<f64>,
+        offset: usize,
+        l: usize,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let (rows, cols) = self.layers[l].w.shape();
+        let w = DMatrix::from_column_slice(rows, cols, &v.as_slice()[offset..offset + rows * cols]);
+        let b = DVector::from_column_slice(
+            &v.as_slice()[offset + rows * cols..offset + rows * cols + rows],
+        );
+        (w, b)
+    }
+
+    /// All parameters as one flat vector: per layer, `W` column-major then `b`.
+    pub fn params(&self) -> DVector<f64> {
+        let mut p = Vec::with_capacity(self.n_params());
+        for l in &self.layers {
+            p.extend_from_slice(l.w.as_slice());
+            p.extend_from_slice(l.b.as_slice());
+        }
+        DVector::from_vec(p)
+    }
+
+    /// Overwrites all parameters from a flat vector laid out as [`Mlp::params`].
+    pub fn set_params(&mut self, p: &DVector<f64>) -> Result<()> {
+        if p.len() != self.n_params() {
+            return Err(Error::invalid(
+                "params.len()",
+                p.len(),
+                format!(
+                    "must equal the network's parameter count {}",
+                    self.n_params()
+                ),
+            ));
+        }
+        let mut o = 0;
+        for l in &mut self.layers {
+            let nw = l.w.len();
+            l.w.as_mut_slice().copy_from_slice(&p.as_slice()[o..o + nw]);
+            o += nw;
+            let nb = l.b.len();
+            l.b.as_mut_slice().copy_from_slice(&p.as_slice()[o..o + nb]);
+            o += nb;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,296 @@
+//! Stochastic policies `π_θ(a|s)`: an MLP maps the observation to the parameters of an action
+//! distribution ([`crate::dist`]).
+//!
+//! - discrete actions: the MLP outputs the logits of a [`Categorical`];
+//! - continuous actions: the MLP outputs the mean of a [`DiagGaussian`] whose `log σ` is a
+//!   separate, state-independent parameter vector.
+//!
+//! The flat parameter vector θ is the network's parameters followed by `log σ` (if any). All
+//! gradients go through one mechanism, [`MlpPolicy::backprop_dist_grads`]: the caller gives, per
+//! sample, the gradient of its objective with respect to the distribution's parameters, and the
+//! policy chains it through the network (a vector-Jacobian product).
+
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+
+use crate::dist::{Categorical, DiagGaussian};
+use crate::env::{Action, Space};
+use crate::error::{Error, Result};
+use crate::nn::{Activation, Mlp};
+
+/// The distribution a policy outputs for one observation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ActionDist {
+    /// Over discrete actions.
+    Categorical(Categorical),
+    /// Over continuous actions.
+    Gaussian(DiagGaussian),
+}
+
+impl ActionDist {
+    /// Draws an action.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Action {
+        match self {
+            ActionDist::Categorical(c) => Action::Discrete(c.sample(rng)),
+            ActionDist::Gaussian(g) => Action::Continuous(g.sample(rng)),
+        }
+    }
+
+    /// `log π(a|s)`. The action must be of the distribution's kind.
+    pub fn log_prob(&self, a: &Action) -> f64 {
+        match (self, a) {
+            (ActionDist::Categorical(c), Action::Discrete(i)) => c.log_prob(*i),
+            (ActionDist::Gaussian(g), Action::Continuous(v)) => g.log_prob(v),
+            _ => f64::NAN,
+        }
+    }
+
+    /// Entropy `H(π(·|s))`.
+    pub fn entropy(&self) -> f64 {
+        match self {
+            ActionDist::Categorical(c) => c.entropy(),
+            ActionDist::Gaussian(g) => g.entropy(),
+        }
+    }
+
+    /// Score `∇_φ log π(a|s)` with respect to the distribution parameters φ (logits, or
+    /// `[μ, log σ]`).
+    pub fn grad_log_prob(&self, a: &Action) -> Vec<f64> {
+        match (self, a) {
+            (ActionDist::Categorical(c), Action::Discrete(i)) => c.grad_log_prob(*i),
+            (ActionDist::Gaussian(g), Action::Continuous(v)) => g.grad_log_prob(v),
+            (ActionDist::Categorical(c), _) => vec![f64::NAN; c.n()],
+            (ActionDist::Gaussian(g), _) => vec![f64::NAN; 2 * g.dim()],
+        }
+    }
+
+    /// `∇_φ H`.
+    pub fn grad_entropy(&self) -> Vec<f64> {
+        match self {
+            ActionDist::Categorical(c) => c.grad_entropy(),
+            ActionDist::Gaussian(g) => g.grad_entropy(),
+        }
+    }
+}
+
+/// What the policy's output head parameterizes.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum PolicyHead {
+    /// Logits of a categorical over `n` actions.
+    Categorical {
+        /// Number of actions.
+        n: usize,
+    },
+    /// Mean of a diagonal Gaussian; `log_std` is a free, state-independent parameter.
+    Gaussian {
+        /// `log σ`, one per action dimension.
+        log_std: DVector<f64>,
+    },
+}
+
+/// An MLP policy for a discrete or a continuous action space.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MlpPolicy {
+    /// Observation → logits or mean.
+    pub net: Mlp,
+    /// How the output is read.
+    pub head: PolicyHead,
+}
+
+impl MlpPolicy {
+    /// A softmax policy over `n_actions` with the given hidden widths. The output layer is
+    /// initialised with gain 0.01 so that the first policy is nearly uniform.
+    pub fn categorical<R: Rng + ?Sized>(
+        obs_dim: usize,
+        n_actions: usize,
+        hidden: &[usize],
+        activation: Activation,
+        rng: &mut R,
+    ) -> Result<Self> {
+        let sizes = layer_sizes(obs_dim, hidden, n_actions);
+        Ok(MlpPolicy {
+            net: Mlp::new(&sizes, activation, Activation::Identity, 0.01, rng)?,
+            head: PolicyHead::Categorical { n: n_actions },
+        })
+    }
+
+    /// A Gaussian policy over `act_dim` dimensions with initial `log σ = init_log_std`.
+    pub fn gaussian<R: Rng + ?Sized>(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        init_log_std: f64,
+        rng: &mut R,
+    ) -> Result<Self> {
+        if !init_log_std.is_finite() {
+            return Err(Error::invalid(
+                "init_log_std",
+                init_log_std,
+                "must be finite",
+            ));
+        }
+        let sizes = layer_sizes(obs_dim, hidden, act_dim);
+        Ok(MlpPolicy {
+            net: Mlp::new(&sizes, activation, Activation::Identity, 0.01, rng)?,
+            head: PolicyHead::Gaussian {
+                log_std: DVector::from_element(act_dim, init_log_std),
+            },
+        })
+    }
+
+    /// The policy that fits an env's spaces: categorical for `Discrete`, Gaussian for `Box`.
+    pub fn for_spaces<R: Rng + ?Sized>(
+        observation: &Space,
+        action: &Space,
+        hidden: &[usize],
+        activation: Activation,
+        rng: &mut R,
+    ) -> Result<Self> {
+        match action {
+            Space::Discrete { n } => {
+                Self::categorical(observation.dim(), *n, hidden, activation, rng)
+            }
+            Space::Box { low, .. } => {
+                Self::gaussian(observation.dim(), low.len(), hidden, activation, 0.0, rng)
+            }
+        }
+    }
+
+    /// Number of parameters θ (network, then `log σ`).
+    pub fn n_params(&self) -> usize {
+        self.net.n_params() + self.n_log_std()
+    }
+
+    fn n_log_std(&self) -> usize {
+        match &self.head {
+            PolicyHead::Categorical { .. } => 0,
+            PolicyHead::Gaussian { log_std } => log_std.len(),
+        }
+    }
+
+    /// θ as one flat vector.
+    pub fn params(&self) -> DVector<f64> {
+        let net = self.net.params();
+        match &self.head {
+            PolicyHead::Categorical { .. } => net,
+            PolicyHead::Gaussian { log_std } => DVector::from_iterator(
+                net.len() + log_std.len(),
+                net.iter().chain(log_std.iter()).copied(),
+            ),
+        }
+    }
+
+    /// Overwrites θ from a flat vector laid out as [`MlpPolicy::params`].
+    pub fn set_params(&mut self, theta: &DVector<f64>) -> Result<()> {
+        if theta.len() != self.n_params() {
+            return Err(Error::invalid(
+                "params.len()",
+                theta.len(),
+                format!(
+                    "must equal the policy's parameter count {}",
+                    self.n_params()
+                ),
+            ));
+        }
+        let n_net = self.net.n_params();
+        self.net.set_params(&theta.rows(0, n_net).into_owned())?;
+        if let PolicyHead::Gaussian { log_std } = &mut self.head {
+            log_std.copy_from(&theta.rows(n_net, log_std.len()));
+        }
+        Ok(())
+    }
+
+    fn dist_from_output(&self, out: &[f64]) -> ActionDist {
+        match &self.head {
+            PolicyHead::Categorical { .. } => {
+                ActionDist::Categorical(Categorical::from_logits(out))
+            }
+            PolicyHead::Gaussian { log_std } => {
+                ActionDist::Gaussian(DiagGaussian::new(out, log_std.as_slice()))
+            }
+        }
+    }
+
+    /// `π(·|s)` for one observation.
+    pub fn dist(&self, obs: &[f64]) -> ActionDist {
+        let out = self.net.forward_one(obs);
+        self.dist_from_output(out.as_slice())
+    }
+
+    /// `π(·|s_i)` for every column of `obs` (`obs_dim × batch`).
+    pub fn dists(&self, obs: &DMatrix<f64>) -> Vec<ActionDist> {
+        let out = self.net.forward(obs);
+        out.column_iter()
+            .map(|c| self.dist_from_output(c.as_slice()))
+            .collect()
+    }
+
+    /// Samples `a ~ π(·|s)`, returning the action and `log π(a|s)`.
+    pub fn act<R: Rng + ?Sized>(&self, obs: &[f64], rng: &mut R) -> (Action, f64) {
+        let d = self.dist(obs);
+        let a = d.sample(rng);
+        let lp = d.log_prob(&a);
+        (a, lp)
+    }
+
+    /// The one gradient mechanism: for an objective `L = Σ_i ℓ_i(φ_i)` where `φ_i` are the
+    /// distribution parameters at observation `i`, returns `∇_θ L` given a function that yields
+    /// `∂ℓ_i/∂φ_i` from the sample index and its distribution.
+    ///
+    /// The network part is one backward pass with upstream gradient `[∂ℓ_i/∂(logits or μ)]_i`;
+    /// the `log σ` part is `Σ_i ∂ℓ_i/∂log σ`.
+    pub fn backprop_dist_grads<F>(&self, obs: &DMatrix<f64>, mut dist_grad: F) -> DVector<f64>
+    where
+        F: FnMut(usize, &ActionDist) -> Vec<f64>,
+    {
+        let cache = self.net.forward_cached(obs);
+        let out_dim = self.net.out_dim();
+        let n = obs.ncols();
+        let mut upstream = DMatrix::zeros(out_dim, n);
+        let mut log_std_grad = DVector::zeros(self.n_log_std());
+        for (i, col) in cache.output.column_iter().enumerate() {
+            let d = self.dist_from_output(col.as_slice());
+            let g = dist_grad(i, &d);
+            upstream.column_mut(i).copy_from_slice(&g[..out_dim]);
+            if !log_std_grad.is_empty() {
+                for (k, v) in g[out_dim..].iter().enumerate() {
+                    log_std_grad[k] += v;
+                }
+            }
+        }
+        let (net_grad, _) = self.net.backward(&cache, &upstream);
+        if log_std_grad.is_empty() {
+            net_grad
+        } else {
+            DVector::from_iterator(
+                self.n_params(),
+                net_grad.iter().chain(log_std_grad.iter()).copied(),
+            )
+        }
+    }
+
+    /// `∇_θ Σ_i w_i log π(a_i|s_i)`: the score-function gradient every policy-gradient estimator
+    /// is built from (the weights `w_i` are returns, rewards-to-go or advantages).
+    pub fn grad_weighted_log_prob(
+        &self,
+        obs: &DMatrix<f64>,
+        actions: &[Action],
+        weights: &[f64],
+    ) -> DVector<f64> {
+        self.backprop_dist_grads(obs, |i, d| {
+            d.grad_log_prob(&actions[i])
+                .into_iter()
+                .map(|g| g * weights[i])
+                .collect()
+        })
+    }
+}
+
+fn layer_sizes(input: usize, hidden: &[usize], output: usize) -> Vec<usize> {
+    let mut sizes = Vec::with_capacity(hidden.len() + 2);
+    sizes.push(input);
+    sizes.extend_from_slice(hidden);
+    sizes.push(output);
+    sizes
+}

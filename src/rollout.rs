@@ -1,0 +1,155 @@
+//! Trajectories sampled from an env by a policy, and the returns computed from them.
+//!
+//! A [`Trajectory`] is one episode `τ = (s₀, a₀, r₀, s₁, …, s_T)`; an [`EpisodeBatch`] is the
+//! `N` trajectories one policy-gradient update averages over.
+
+use nalgebra::DMatrix;
+use rand::Rng;
+
+use crate::env::{Action, Env};
+use crate::error::{Error, Result};
+use crate::policy::MlpPolicy;
+
+/// One episode.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    /// Observations `s_0 … s_{T−1}` (the one before each action).
+    pub obs: Vec<Vec<f64>>,
+    /// Actions `a_0 … a_{T−1}`.
+    pub actions: Vec<Action>,
+    /// Rewards `r_0 … r_{T−1}`.
+    pub rewards: Vec<f64>,
+    /// `log π_old(a_t|s_t)` when the action was drawn.
+    pub log_probs: Vec<f64>,
+    /// The observation after the last step.
+    pub final_obs: Vec<f64>,
+    /// The episode ended in a terminal state.
+    pub terminated: bool,
+    /// The episode was cut by the time limit.
+    pub truncated: bool,
+}
+
+impl Trajectory {
+    /// Number of steps `T`.
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    /// True for an episode with no steps.
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+
+    /// The trajectory's return `R(τ) = Σ_t γᵗ r_t`.
+    pub fn discounted_return(&self, gamma: f64) -> f64 {
+        discounted_return(&self.rewards, gamma)
+    }
+}
+
+// ANCHOR: discounted_return
+/// The discounted return `R(τ) = Σ_{t=0}^{T−1} γᵗ r_t`, summed backwards (Horner's scheme) so
+/// that each reward is multiplied once: `R = r₀ + γ(r₁ + γ(r₂ + …))`.
+pub fn discounted_return(rewards: &[f64], gamma: f64) -> f64 {
+    rewards.iter().rev().fold(0.0, |acc, r| r + gamma * acc)
+}
+// ANCHOR_END: discounted_return
+
+/// A batch of `N` complete episodes drawn with the same policy.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EpisodeBatch {
+    /// The episodes, in the order they were played.
+    pub trajectories: Vec<Trajectory>,
+}
+
+impl EpisodeBatch {
+    /// Total steps `Σ_i T_i`.
+    pub fn n_steps(&self) -> usize {
+        self.trajectories.iter().map(Trajectory::len).sum()
+    }
+
+    /// Number of episodes `N`.
+    pub fn n_episodes(&self) -> usize {
+        self.trajectories.len()
+    }
+
+    /// Undiscounted episode returns.
+    pub fn episode_returns(&self) -> Vec<f64> {
+        self.trajectories
+            .iter()
+            .map(|t| t.discounted_return(1.0))
+            .collect()
+    }
+
+    /// All observations as a matrix, one column per step, episode after episode.
+    pub fn obs_matrix(&self) -> DMatrix<f64> {
+        let dim = self
+            .trajectories
+            .iter()
+            .find_map(|t| t.obs.first().map(Vec::len))
+            .unwrap_or(0);
+        let flat: Vec<f64> = self
+            .trajectories
+            .iter()
+            .flat_map(|t| t.obs.iter().flatten().copied())
+            .collect();
+        DMatrix::from_vec(dim, flat.len() / dim.max(1), flat)
+    }
+
+    /// All actions, in the column order of [`EpisodeBatch::obs_matrix`].
+    pub fn actions(&self) -> Vec<Action> {
+        self.trajectories
+            .iter()
+            .flat_map(|t| t.actions.iter().cloned())
+            .collect()
+    }
+}
+
+/// Plays one episode from the env's current reset state to termination or truncation.
+///
+/// The env must wrap a time limit (or have terminal states reached with probability one), as
+/// every env from [`crate::env::make`] does.
+pub fn play_episode<R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    policy: &MlpPolicy,
+    seed: Option<u64>,
+    rng: &mut R,
+) -> Result<Trajectory> {
+    let mut traj = Trajectory::default();
+    let mut obs = env.reset(seed);
+    let mut next = vec![0.0; obs.len()];
+    loop {
+        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                format!("observation[{i}]"),
+                obs[i],
+                "the env produced a non-finite observation",
+            ));
+        }
+        let (action, log_prob) = policy.act(&obs, rng);
+        let out = env.step_into(&action, &mut next)?;
+        traj.obs.push(std::mem::replace(&mut obs, next.clone()));
+        traj.actions.push(action);
+        traj.rewards.push(out.reward);
+        traj.log_probs.push(log_prob);
+        if out.done() {
+            traj.terminated = out.terminated;
+            traj.truncated = out.truncated;
+            traj.final_obs = obs;
+            return Ok(traj);
+        }
+    }
+}
+
+/// Samples `n_episodes` episodes with `policy`, resetting the env without a seed so that it
+/// continues its own random stream (seed it once, before the first batch).
+pub fn collect_episodes<R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    policy: &MlpPolicy,
+    n_episodes: usize,
+    rng: &mut R,
+) -> Result<EpisodeBatch> {
+    let trajectories = (0..n_episodes)
+        .map(|_| play_episode(env, policy, None, rng))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(EpisodeBatch { trajectories })
+}

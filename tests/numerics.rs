@@ -1,0 +1,354 @@
+//! Gradient checks of the hand-derived derivatives, and the conjugate-gradient solver.
+//!
+//! Each analytic derivative is compared with a central finite difference
+//! `(f(x + h e_i) − f(x − h e_i)) / 2h`, whose truncation error is `O(h²)`; with `h = 1e-5` the
+//! relative error of a correct derivative is ~1e-9, so the 1e-6 threshold separates a right
+//! derivative from a wrong one by orders of magnitude.
+
+use nalgebra::{DMatrix, DVector};
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rlbook::dist::{Categorical, DiagGaussian};
+use rlbook::linalg::conjugate_gradient;
+use rlbook::nn::{orthogonal, Activation, Mlp};
+use rlbook::optim::{clip_grad_norm, linear_anneal, Adam, Sgd};
+
+const H: f64 = 1e-5;
+
+fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    let diff: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let scale: f64 = a.iter().chain(b).map(|x| x * x).sum::<f64>().sqrt();
+    diff / scale.max(1e-12)
+}
+
+fn fd_grad(f: impl Fn(&[f64]) -> f64, x: &[f64]) -> Vec<f64> {
+    (0..x.len())
+        .map(|i| {
+            let mut p = x.to_vec();
+            let mut m = x.to_vec();
+            p[i] += H;
+            m[i] -= H;
+            (f(&p) - f(&m)) / (2.0 * H)
+        })
+        .collect()
+}
+
+fn rng(seed: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+fn random_matrix(r: usize, c: usize, rng: &mut Xoshiro256PlusPlus) -> DMatrix<f64> {
+    DMatrix::from_fn(r, c, |_, _| rng.random_range(-1.0..1.0))
+}
+
+fn nets(rng: &mut Xoshiro256PlusPlus) -> Vec<Mlp> {
+    [Activation::Tanh, Activation::Relu, Activation::Identity]
+        .iter()
+        .map(|&act| Mlp::new(&[3, 5, 4, 2], act, Activation::Tanh, 1.0, rng).unwrap())
+        .collect()
+}
+
+#[test]
+fn mlp_vjp_matches_finite_differences() {
+    let mut r = rng(1);
+    for net in nets(&mut r) {
+        let x = random_matrix(3, 6, &mut r);
+        let ybar = random_matrix(2, 6, &mut r);
+        // Scalar objective ℓ(θ, X) = ⟨Ȳ, f_θ(X)⟩, whose gradients are exactly the VJP.
+        let cache = net.forward_cached(&x);
+        let (g_theta, g_x) = net.backward(&cache, &ybar);
+        let theta = net.params();
+        let loss_theta = |t: &[f64]| {
+            let mut n = net.clone();
+            n.set_params(&DVector::from_column_slice(t)).unwrap();
+            n.forward(&x).dot(&ybar)
+        };
+        let fd = fd_grad(loss_theta, theta.as_slice());
+        let e = rel_err(g_theta.as_slice(), &fd);
+        assert!(e < 1e-6, "parameter VJP relative error {e:e}");
+        let loss_x = |xs: &[f64]| {
+            net.forward(&DMatrix::from_column_slice(3, 6, xs))
+                .dot(&ybar)
+        };
+        let fd = fd_grad(loss_x, x.as_slice());
+        let e = rel_err(g_x.as_slice(), &fd);
+        assert!(e < 1e-6, "input VJP relative error {e:e}");
+    }
+}
+
+#[test]
+fn mlp_jvp_matches_finite_differences() {
+    let mut r = rng(2);
+    for net in nets(&mut r) {
+        let x = random_matrix(3, 5, &mut r);
+        let theta = net.params();
+        let v = DVector::from_fn(theta.len(), |_, _| r.random_range(-1.0..1.0));
+        let (y, ydot) = net.jvp(&x, &v);
+        assert!(
+            (y - net.forward(&x)).norm() < 1e-14,
+            "JVP's primal output differs"
+        );
+        let at = |s: f64| {
+            let mut n = net.clone();
+            n.set_params(&(&theta + &v * s)).unwrap();
+            n.forward(&x)
+        };
+        let fd = (at(H) - at(-H)) / (2.0 * H);
+        let e = rel_err(ydot.as_slice(), fd.as_slice());
+        assert!(e < 1e-6, "JVP relative error {e:e}");
+        // JVP and VJP are adjoint: ⟨Ȳ, J v⟩ = ⟨Jᵀ Ȳ, v⟩.
+        let ybar = random_matrix(2, 5, &mut r);
+        let (g, _) = net.backward(&net.forward_cached(&x), &ybar);
+        assert!((ydot.dot(&ybar) - g.dot(&v)).abs() < 1e-10);
+    }
+}
+
+#[test]
+fn params_round_trip_and_shape_errors() {
+    let mut r = rng(3);
+    let mut net = Mlp::new(
+        &[4, 8, 2],
+        Activation::Tanh,
+        Activation::Identity,
+        0.01,
+        &mut r,
+    )
+    .unwrap();
+    assert_eq!(net.n_params(), 4 * 8 + 8 + 8 * 2 + 2);
+    let p = net.params().map(|x| x + 1.0);
+    net.set_params(&p).unwrap();
+    assert_eq!(net.params(), p);
+    let err = net.set_params(&DVector::zeros(3)).unwrap_err().to_string();
+    assert!(err.contains("params.len() = 3"), "{err}");
+    assert!(Mlp::new(&[4], Activation::Tanh, Activation::Identity, 1.0, &mut r).is_err());
+    assert!(Mlp::new(
+        &[4, 0, 2],
+        Activation::Tanh,
+        Activation::Identity,
+        1.0,
+        &mut r
+    )
+    .is_err());
+}
+
+#[test]
+fn orthogonal_init_is_orthogonal_with_gain() {
+    let mut r = rng(4);
+    for (rows, cols) in [(8, 3), (3, 8), (5, 5)] {
+        let w = orthogonal(rows, cols, 2.0, &mut r);
+        let gram = if rows >= cols {
+            w.transpose() * &w
+        } else {
+            &w * w.transpose()
+        };
+        let k = rows.min(cols);
+        let eye = DMatrix::<f64>::identity(k, k) * 4.0;
+        assert!((gram - eye).norm() < 1e-12);
+    }
+}
+
+fn categorical_from(z: &[f64]) -> Categorical {
+    Categorical::from_logits(z)
+}
+
+#[test]
+fn categorical_score_kl_entropy_gradients() {
+    let mut r = rng(5);
+    for _ in 0..5 {
+        let zp: Vec<f64> = (0..4).map(|_| r.random_range(-2.0..2.0)).collect();
+        let zq: Vec<f64> = (0..4).map(|_| r.random_range(-2.0..2.0)).collect();
+        let p = categorical_from(&zp);
+        let q = categorical_from(&zq);
+        for a in 0..4 {
+            let fd = fd_grad(|z| categorical_from(z).log_prob(a), &zp);
+            assert!(rel_err(&p.grad_log_prob(a), &fd) < 1e-6);
+        }
+        let fd = fd_grad(|z| categorical_from(z).kl(&q), &zp);
+        assert!(rel_err(&p.grad_kl_wrt_self(&q), &fd) < 1e-6);
+        let fd = fd_grad(|z| p.kl(&categorical_from(z)), &zq);
+        assert!(rel_err(&p.grad_kl_wrt_other(&q), &fd) < 1e-6);
+        let fd = fd_grad(|z| categorical_from(z).entropy(), &zp);
+        assert!(rel_err(&p.grad_entropy(), &fd) < 1e-6);
+        // The Fisher matrix is E[score scoreᵀ] and the Hessian of KL(p_old‖p) at p = p_old.
+        let mut e_ss = DMatrix::zeros(4, 4);
+        for a in 0..4 {
+            let s = DVector::from_vec(p.grad_log_prob(a));
+            e_ss += &s * s.transpose() * p.probs[a];
+        }
+        assert!((p.fisher() - &e_ss).norm() < 1e-12);
+        let hess_col = |j: usize| {
+            fd_grad(
+                |z| {
+                    let mut zz = zp.clone();
+                    zz[j] = z[0];
+                    DVector::from_vec(p.grad_kl_wrt_other(&categorical_from(&zz)))[j]
+                },
+                &[zp[j]],
+            )[0]
+        };
+        for j in 0..4 {
+            assert!((hess_col(j) - p.fisher()[(j, j)]).abs() < 1e-6);
+        }
+        let v: Vec<f64> = (0..4).map(|_| r.random_range(-1.0..1.0)).collect();
+        let mv = p.fisher() * DVector::from_column_slice(&v);
+        assert!(rel_err(&p.fisher_vector(&v), mv.as_slice()) < 1e-12);
+        assert!(p.kl(&p).abs() < 1e-15 && p.kl(&q) > 0.0);
+    }
+}
+
+fn gaussian_from(params: &[f64]) -> DiagGaussian {
+    let k = params.len() / 2;
+    DiagGaussian::new(&params[..k], &params[k..])
+}
+
+#[test]
+fn gaussian_score_kl_entropy_gradients() {
+    let mut r = rng(6);
+    for _ in 0..5 {
+        let pp: Vec<f64> = (0..6).map(|_| r.random_range(-1.0..1.0)).collect();
+        let qq: Vec<f64> = (0..6).map(|_| r.random_range(-1.0..1.0)).collect();
+        let p = gaussian_from(&pp);
+        let q = gaussian_from(&qq);
+        let a = p.sample(&mut r);
+        let fd = fd_grad(|x| gaussian_from(x).log_prob(&a), &pp);
+        assert!(rel_err(&p.grad_log_prob(&a), &fd) < 1e-6);
+        let fd = fd_grad(|x| gaussian_from(x).kl(&q), &pp);
+        assert!(rel_err(&p.grad_kl_wrt_self(&q), &fd) < 1e-6);
+        let fd = fd_grad(|x| p.kl(&gaussian_from(x)), &qq);
+        assert!(rel_err(&p.grad_kl_wrt_other(&q), &fd) < 1e-6);
+        let fd = fd_grad(|x| gaussian_from(x).entropy(), &pp);
+        assert!(rel_err(&p.grad_entropy(), &fd) < 1e-6);
+        // Fisher = Hessian of KL(p‖q) in q's parameters at q = p.
+        for j in 0..6 {
+            let h = fd_grad(
+                |x| {
+                    let mut y = pp.clone();
+                    y[j] = x[0];
+                    p.grad_kl_wrt_other(&gaussian_from(&y))[j]
+                },
+                &[pp[j]],
+            )[0];
+            assert!((h - p.fisher()[(j, j)]).abs() < 1e-5 * p.fisher()[(j, j)].max(1.0));
+        }
+        assert!(p.kl(&p).abs() < 1e-15 && p.kl(&q) > 0.0);
+    }
+}
+
+#[test]
+fn gaussian_log_prob_integrates_to_one_and_samples_match_moments() {
+    let p = DiagGaussian::new(&[0.3], &[-0.7]);
+    let (lo, hi, n) = (-6.0, 6.0, 20_000);
+    let dx = (hi - lo) / n as f64;
+    let total: f64 = (0..n)
+        .map(|i| p.log_prob(&[lo + (i as f64 + 0.5) * dx]).exp() * dx)
+        .sum();
+    assert!((total - 1.0).abs() < 1e-9);
+    let mut r = rng(7);
+    let m = 200_000;
+    let xs: Vec<f64> = (0..m).map(|_| p.sample(&mut r)[0]).collect();
+    let mean = xs.iter().sum::<f64>() / m as f64;
+    let sigma = (-0.7f64).exp();
+    // The sample mean's standard error is σ/√m; 5 of them is a p ≈ 6e-7 event.
+    assert!((mean - 0.3).abs() < 5.0 * sigma / (m as f64).sqrt());
+}
+
+#[test]
+fn categorical_sampling_matches_probabilities() {
+    let p = Categorical::from_logits(&[0.0, 1.0, -1.0]);
+    let mut r = rng(8);
+    let m = 100_000;
+    let mut counts = [0usize; 3];
+    for _ in 0..m {
+        counts[p.sample(&mut r)] += 1;
+    }
+    for (c, q) in counts.iter().zip(&p.probs) {
+        let se = (q * (1.0 - q) / m as f64).sqrt();
+        assert!((*c as f64 / m as f64 - q).abs() < 5.0 * se);
+    }
+}
+
+/// `Q Λ Qᵀ` with a Haar-random orthogonal `Q` and eigenvalues spread over [0.5, 20]: a
+/// condition number of 40, where floating-point CG still behaves like the exact algorithm.
+fn random_spd(d: usize, r: &mut Xoshiro256PlusPlus) -> DMatrix<f64> {
+    let q = orthogonal(d, d, 1.0, r);
+    let eig = DVector::from_fn(d, |_, _| r.random_range(0.5..20.0));
+    &q * DMatrix::from_diagonal(&eig) * q.transpose()
+}
+
+#[test]
+fn cg_converges_within_d_iterations_and_matches_cholesky() {
+    let mut r = rng(9);
+    for d in [1, 2, 5, 10, 20, 40] {
+        let a = random_spd(d, &mut r);
+        let b = DVector::from_fn(d, |_, _| r.random_range(-1.0..1.0));
+        let res = conjugate_gradient(|v| &a * v, &b, 1e-9, 10 * d);
+        assert!(
+            res.iterations <= d,
+            "d = {d}: {} iterations",
+            res.iterations
+        );
+        let exact = a.clone().cholesky().unwrap().solve(&b);
+        let true_residual = (&b - &a * &res.x).norm();
+        assert!(true_residual < 1e-8, "d = {d}: residual {true_residual:e}");
+        assert!((&res.x - &exact).norm() / exact.norm() < 1e-8);
+    }
+}
+
+#[test]
+fn cg_respects_iteration_cap_and_stops_on_negative_curvature() {
+    let mut r = rng(10);
+    let a = random_spd(30, &mut r);
+    let b = DVector::from_element(30, 1.0);
+    let res = conjugate_gradient(|v| &a * v, &b, 1e-12, 3);
+    assert_eq!(res.iterations, 3);
+    assert!(res.residual_norm > 1e-12);
+    let neg = -DMatrix::<f64>::identity(3, 3);
+    let res = conjugate_gradient(|v| &neg * v, &DVector::from_element(3, 1.0), 1e-10, 10);
+    assert_eq!(res.iterations, 0);
+}
+
+#[test]
+fn optimizers_minimize_a_quadratic() {
+    // f(θ) = ½‖θ − c‖², ∇f = θ − c.
+    let c = DVector::from_vec(vec![1.0, -2.0, 3.0]);
+    let mut theta = DVector::zeros(3);
+    let mut sgd = Sgd::new(0.1).unwrap();
+    for _ in 0..200 {
+        let g = &theta - &c;
+        sgd.step(&mut theta, &g);
+    }
+    assert!((&theta - &c).norm() < 1e-8);
+    let mut theta = DVector::zeros(3);
+    let mut adam = Adam::new(3, 0.05, 1e-8).unwrap();
+    for _ in 0..2000 {
+        let g = &theta - &c;
+        adam.step(&mut theta, &g);
+    }
+    assert!((&theta - &c).norm() < 1e-3);
+    // Adam's first step has size lr in every coordinate (bias correction).
+    let mut theta = DVector::zeros(3);
+    let mut adam = Adam::new(3, 0.01, 1e-12).unwrap();
+    adam.step(&mut theta, &DVector::from_vec(vec![5.0, -0.001, 2.0]));
+    assert!((theta.abs() - DVector::from_element(3, 0.01)).norm() < 1e-9);
+    assert!(Adam::new(3, -1.0, 1e-8).is_err() && Adam::new(3, 1e-3, 0.0).is_err());
+    assert!(Sgd::new(f64::NAN).is_err());
+}
+
+#[test]
+fn grad_clipping_and_annealing() {
+    let mut g = DVector::from_vec(vec![3.0, 4.0]);
+    let norm = clip_grad_norm(&mut g, 1.0);
+    assert_eq!(norm, 5.0);
+    assert!((g.norm() - 1.0).abs() < 1e-6);
+    let mut small = DVector::from_vec(vec![0.3, 0.4]);
+    clip_grad_norm(&mut small, 1.0);
+    assert_eq!(small, DVector::from_vec(vec![0.3, 0.4]));
+    assert_eq!(linear_anneal(1.0, 0, 4), 1.0);
+    assert_eq!(linear_anneal(1.0, 2, 4), 0.5);
+    assert_eq!(linear_anneal(1.0, 4, 4), 0.0);
+}
