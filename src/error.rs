@@ -66,7 +66,11 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     /// An [`Error::Invalid`] from the field name, the value and the rule it broke.
-    pub fn invalid(field: impl Into<String>, value: impl Display, allowed: impl Into<String>) -> Self {
+    pub fn invalid(
+        field: impl Into<String>,
+        value: impl Display,
+        allowed: impl Into<String>,
+    ) -> Self {
         Error::Invalid {
             field: field.into(),
             value: value.to_string(),
@@ -105,7 +109,11 @@ pub fn check_in_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if value >= lo && value <= hi {
         Ok(())
     } else {
-        Err(Error::invalid(field, value, format!("must be in [{lo}, {hi}]")))
+        Err(Error::invalid(
+            field,
+            value,
+            format!("must be in [{lo}, {hi}]"),
+        ))
     }
 }
 
@@ -114,6 +122,10 @@ pub fn check_at_least(field: &str, value: usize, min: usize) -> Result<()> {
     if value >= min {
         Ok(())
     } else {
-        Err(Error::invalid(field, value, format!("must be at least {min}")))
+        Err(Error::invalid(
+            field,
+            value,
+            format!("must be at least {min}"),
+        ))
     }
 }
