@@ -3,14 +3,13 @@
 //!
 //! The protocol (the one the gymnasium recordings in `tests/data/oracle` follow):
 //!
-//! 1. build the env with its registry time limit ([`make_classic`]), `reset(Some(0))`, and
+//! 1. build the env with its registry time limit ([`crate::env::make`]), `reset(Some(0))`, and
 //!    overwrite the state with `initial_state`;
 //! 2. step each action in turn, recording one [`ReplayRow`];
 //! 3. after a step that is terminated or truncated, `reset(None)` and set `initial_state` again
 //!    (the time-limit counter restarts), and mark that row `reset_after: true`.
 
-use crate::env::classic::{Acrobot, CartPole, Pendulum};
-use crate::env::{Action, Env, Space, TimeLimit};
+use crate::env::{Action, Space};
 use crate::error::{Error, Result};
 
 /// One replayed step, with the field names of the oracle files.
@@ -51,33 +50,13 @@ fn serialize_action<S: serde::Serializer>(
     }
 }
 
-/// The classic env called `name` (`cartpole | pendulum | acrobot`, or the ids
-/// `CartPole-v1 | Pendulum-v1 | Acrobot-v1`), wrapped in [`TimeLimit`] with its registry limit
-/// (500, 200, 500), as `gymnasium.make` builds it.
-pub fn make_classic(name: &str) -> Result<Box<dyn Env>> {
-    fn limited<E: Env + 'static>(env: E) -> Result<Box<dyn Env>> {
-        let limit = env.max_episode_steps().unwrap_or(usize::MAX);
-        Ok(Box::new(TimeLimit::new(env, limit)?))
-    }
-    match name {
-        "cartpole" | "CartPole-v1" => limited(CartPole::new()),
-        "pendulum" | "Pendulum-v1" => limited(Pendulum::new()),
-        "acrobot" | "Acrobot-v1" => limited(Acrobot::new()),
-        _ => Err(Error::invalid(
-            "env",
-            name,
-            "must be one of cartpole, pendulum, acrobot",
-        )),
-    }
-}
-
 /// Replays `actions` on the env `env_name` from `initial_state` under the oracle protocol
 /// (see the module docs), returning one row per action.
 ///
 /// Errors for an unknown env, an `initial_state` of the wrong length or with non-finite entries,
 /// and an invalid action (the error names its index).
 pub fn replay(env_name: &str, initial_state: &[f64], actions: &[Action]) -> Result<Vec<ReplayRow>> {
-    let mut env = make_classic(env_name)?;
+    let mut env = crate::env::make(env_name)?;
     let mut obs = vec![0.0; env.observation_space().dim()];
     env.reset_into(Some(0), &mut obs);
     env.set_state(initial_state)?;

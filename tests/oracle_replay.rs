@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use rlbook::env::classic::{Acrobot, CartPole, Pendulum};
+use rlbook::env::make;
 use rlbook::env::{Action, Env};
-use rlbook::replay::{make_classic, parse_actions, replay};
+use rlbook::replay::{parse_actions, replay};
 use serde_json::Value;
 
 const TOL: f64 = 1e-9;
@@ -55,7 +56,7 @@ fn check_file(path: &Path) -> Deviation {
     let doc: Value = serde_json::from_str(&text).expect("oracle JSON");
     let env_id = doc["env_id"].as_str().expect("env_id");
     let initial_state = floats(&doc["initial_state"]);
-    let env = make_classic(env_id).expect("known env id");
+    let env = make(env_id).expect("known env id");
     assert_eq!(
         env.max_episode_steps(),
         doc["max_episode_steps"].as_u64().map(|m| m as usize),
@@ -68,7 +69,7 @@ fn check_file(path: &Path) -> Deviation {
     assert_eq!(rows.len(), steps.len(), "{name}: number of steps");
 
     // The observation of the initial state, as the recording reports it.
-    let mut probe = make_classic(env_id).unwrap();
+    let mut probe = make(env_id).unwrap();
     probe.reset(Some(0));
     probe.set_state(&initial_state).unwrap();
     let mut obs0 = vec![0.0; probe.observation_space().dim()];
@@ -192,7 +193,7 @@ fn same_seed_same_reset() {
         let c = env.reset(Some(8));
         assert_ne!(a, c, "{}: different seeds", env.id());
         // A fresh env with the same seed agrees too.
-        let mut fresh = make_classic(env.id()).unwrap();
+        let mut fresh = make(env.id()).unwrap();
         assert_eq!(fresh.reset(Some(7)), a, "{}: fresh env", env.id());
     }
 }
@@ -311,7 +312,7 @@ fn stepping_before_reset_or_after_termination_errors() {
     assert!(ac.step(&Action::Discrete(1)).is_err());
 
     // Through the time limit: truncation also ends the episode.
-    let mut pd = make_classic("pendulum").unwrap();
+    let mut pd = make("pendulum").unwrap();
     pd.reset(Some(0));
     for i in 1..=200 {
         let s = pd.step(&Action::Continuous(vec![0.0])).unwrap();
@@ -347,7 +348,7 @@ fn spaces_and_limits() {
     let ids: Vec<_> = ["cartpole", "pendulum", "acrobot"]
         .iter()
         .map(|n| {
-            let env = make_classic(n).unwrap();
+            let env = make(n).unwrap();
             (
                 env.id().to_string(),
                 env.max_episode_steps(),
@@ -370,7 +371,7 @@ fn spaces_and_limits() {
     assert_eq!(CartPole::new().max_episode_steps(), Some(500));
     assert_eq!(Pendulum::new().max_episode_steps(), Some(200));
     assert_eq!(Acrobot::new().max_episode_steps(), Some(500));
-    let err = make_classic("mountaincar").err().unwrap().to_string();
+    let err = make("mountaincar").err().unwrap().to_string();
     assert_eq!(
         err,
         "env = mountaincar: must be one of cartpole, pendulum, acrobot"
@@ -436,7 +437,7 @@ fn replay_rejects_bad_input_with_the_index() {
 #[test]
 fn classic_envs_pass_the_env_checker() {
     for name in ["cartpole", "pendulum", "acrobot"] {
-        let mut env = make_classic(name).unwrap();
+        let mut env = make(name).unwrap();
         rlbook::env::check_env(env.as_mut(), 2000).unwrap();
     }
 }

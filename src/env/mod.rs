@@ -351,17 +351,21 @@ pub const ENV_NAMES: &[(&str, &str)] = &[
     ("acrobot", "Acrobot-v1"),
 ];
 
-/// Builds an env by short name or registry id with its registry time limit applied, as
-/// gymnasium's `make` does.
+/// Builds an env by short name or registry id, wrapped in [`TimeLimit`] with the registry's
+/// episode limit (CartPole-v1 500, Pendulum-v1 200, Acrobot-v1 500), as gymnasium's `make` does.
 pub fn make(name: &str) -> Result<Box<dyn Env>> {
+    fn limited<E: Env + 'static>(env: E) -> Result<Box<dyn Env>> {
+        let limit = env.max_episode_steps().unwrap_or(usize::MAX);
+        Ok(Box::new(TimeLimit::new(env, limit)?))
+    }
     let short = ENV_NAMES
         .iter()
         .find(|(short, id)| name.eq_ignore_ascii_case(short) || name == *id)
         .map(|(short, _)| *short);
     match short {
-        Some("cartpole") => Ok(Box::new(TimeLimit::new(classic::CartPole::new(), 500)?)),
-        Some("pendulum") => Ok(Box::new(TimeLimit::new(classic::Pendulum::new(), 200)?)),
-        Some("acrobot") => Ok(Box::new(TimeLimit::new(classic::Acrobot::new(), 500)?)),
+        Some("cartpole") => limited(classic::CartPole::new()),
+        Some("pendulum") => limited(classic::Pendulum::new()),
+        Some("acrobot") => limited(classic::Acrobot::new()),
         _ => {
             let names: Vec<&str> = ENV_NAMES.iter().map(|(s, _)| *s).collect();
             Err(Error::invalid(

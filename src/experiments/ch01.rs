@@ -1,0 +1,47 @@
+//! Chapter 1 experiments: REINFORCE on CartPole-v1.
+
+use crate::error::Result;
+use crate::pg::reinforce::{train, ReinforceConfig, ReinforceRun};
+use crate::plot::{learning_curves, Curve, Figure};
+
+/// The seeds of the book's REINFORCE figure.
+pub const FIGURE_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+
+/// Runs of one configuration over several seeds and their learning-curve figure.
+pub struct SeedSweep {
+    /// One run per seed, in seed order.
+    pub runs: Vec<ReinforceRun>,
+    /// Mean return per iteration with a ± std band over seeds.
+    pub figure: Figure,
+}
+
+/// Trains REINFORCE on CartPole-v1 once per seed (every other setting from `base`) and plots
+/// the mean return per iteration over seeds.
+pub fn reinforce_cartpole(seeds: &[u64], base: &ReinforceConfig) -> Result<SeedSweep> {
+    let runs = seeds
+        .iter()
+        .map(|&seed| {
+            let config = ReinforceConfig {
+                env: "cartpole".into(),
+                seed,
+                ..base.clone()
+            };
+            train(&config, &mut |_| {})
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let iterations = runs.iter().map(|r| r.logs.len()).min().unwrap_or(0);
+    let x = (0..iterations).map(|i| i as f64).collect();
+    let series = runs
+        .iter()
+        .map(|r| r.logs[..iterations].iter().map(|l| l.mean_return).collect())
+        .collect();
+    let label = format!("REINFORCE, N = {} episodes/update", base.episodes_per_batch);
+    let curve = Curve::new(label, x, series)?;
+    let figure = learning_curves(
+        "REINFORCE on CartPole-v1",
+        "update",
+        "mean episode return",
+        &[curve],
+    )?;
+    Ok(SeedSweep { runs, figure })
+}
