@@ -65,7 +65,9 @@ pub fn check_discounted_return(student: impl Fn(&[f64], f64) -> f64) -> CheckRep
         };
         let expected = discounted_return(&rewards, gamma);
         let got = student(&rewards, gamma);
-        if !((got - expected).abs() <= 1e-9 * expected.abs().max(1.0)) {
+        // Written so that a NaN answer counts as a disagreement.
+        let agrees = (got - expected).abs() <= 1e-9 * expected.abs().max(1.0);
+        if !agrees {
             let shown: Vec<String> = rewards.iter().take(4).map(|r| format!("{r:.3}")).collect();
             return CheckReport {
                 exercise: "discounted return".into(),

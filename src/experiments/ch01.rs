@@ -45,3 +45,11 @@ pub fn reinforce_cartpole(seeds: &[u64], base: &ReinforceConfig) -> Result<SeedS
     )?;
     Ok(SeedSweep { runs, figure })
 }
+
+/// The book figure's configuration: the default REINFORCE settings for 100 updates.
+pub fn figure_config() -> ReinforceConfig {
+    ReinforceConfig {
+        iterations: 100,
+        ..ReinforceConfig::default()
+    }
+}

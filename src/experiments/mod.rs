@@ -31,7 +31,7 @@ pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> 
         let path = out_dir.join(format!("{figure}.svg"));
         match *figure {
             "reinforce_cartpole" => {
-                let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &Default::default())?;
+                let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &ch01::figure_config())?;
                 exp.figure.save(&path)?;
             }
             other => unreachable!("figure {other} is listed but has no generator"),

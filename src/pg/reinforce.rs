@@ -173,7 +173,7 @@ pub fn train_on(
     let mut theta = policy.params();
     let mut adam = Adam::new(theta.len(), config.learning_rate, config.adam_eps)?;
     env.reset(Some(config.seed)); // seeds the env's own stream; episodes continue it
-    let mut logs = Vec::with_capacity(config.iterations);
+    let mut logs = Vec::new();
     let mut env_steps = 0;
 
     for iteration in 0..config.iterations {

@@ -1,0 +1,315 @@
+//! The `rlbook` binary as a user runs it.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn rlbook(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rlbook"))
+        .args(args)
+        .output()
+        .expect("the rlbook binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rlbook-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn help_and_envs() {
+    let o = rlbook(&["--help"]);
+    assert!(o.status.success());
+    for sub in ["train", "replay", "envs", "figures"] {
+        assert!(stdout(&o).contains(sub), "help lists {sub}");
+    }
+    let o = rlbook(&["envs"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    assert!(text.contains("CartPole-v1") && text.contains("Discrete(2)"));
+    assert!(text.contains("Pendulum-v1") && text.contains("Acrobot-v1"));
+}
+
+#[test]
+fn train_reinforce_writes_metrics_and_summary() {
+    let out = temp_dir("train");
+    let o = rlbook(&[
+        "train",
+        "reinforce",
+        "--env",
+        "cartpole",
+        "--iters",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "iteration,env_steps,mean_return,mean_length,grad_norm,entropy,wall_s"
+    );
+    assert_eq!(lines.len(), 5, "one row per iteration");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in ["final_return", "env_steps", "wall_s", "seed", "config"] {
+        assert!(summary.get(key).is_some(), "summary.json has {key}");
+    }
+    assert_eq!(summary["seed"], 3);
+    assert_eq!(summary["config"]["iterations"], 4);
+    // The same seed reproduces the same metrics (wall time aside).
+    let again = temp_dir("train-again");
+    let o = rlbook(&[
+        "train",
+        "reinforce",
+        "--iters",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let strip = |s: &str| -> Vec<String> {
+        s.lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    assert_eq!(
+        strip(&csv),
+        strip(&std::fs::read_to_string(again.join("metrics.csv")).unwrap())
+    );
+    let _ = std::fs::remove_dir_all(out);
+    let _ = std::fs::remove_dir_all(again);
+}
+
+#[test]
+fn train_with_a_step_budget_stops_when_it_is_used() {
+    let out = temp_dir("steps");
+    let o = rlbook(&[
+        "train",
+        "reinforce",
+        "--steps",
+        "3000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let steps = summary["env_steps"].as_u64().unwrap();
+    // It stops after the batch that crosses the budget (a batch is 20 episodes of ≤ 500 steps).
+    assert!((3000..3000 + 20 * 500).contains(&steps), "{steps}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn replay_reproduces_every_oracle_file() {
+    for file in [
+        "cartpole.json",
+        "cartpole_truncation.json",
+        "pendulum.json",
+        "acrobot.json",
+        "acrobot_truncation.json",
+    ] {
+        let path = format!("tests/data/oracle/{file}");
+        let oracle: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let state = oracle["initial_state"].to_string();
+        let o = rlbook(&[
+            "replay",
+            "--env",
+            oracle["env_id"].as_str().unwrap(),
+            "--state",
+            &state,
+            "--actions",
+            &path,
+        ]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let rows: Vec<serde_json::Value> = stdout(&o)
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let steps = oracle["steps"].as_array().unwrap();
+        assert_eq!(rows.len(), steps.len(), "{file}");
+        for (row, want) in rows.iter().zip(steps) {
+            for key in [
+                "terminated",
+                "truncated",
+                "reset_after",
+                "episode_step",
+                "t",
+            ] {
+                assert_eq!(row[key], want[key], "{file} t={} {key}", want["t"]);
+            }
+            for key in ["obs", "state"] {
+                let got: Vec<f64> = serde_json::from_value(row[key].clone()).unwrap();
+                let exp: Vec<f64> = serde_json::from_value(want[key].clone()).unwrap();
+                for (g, e) in got.iter().zip(&exp) {
+                    assert!(
+                        (g - e).abs() <= 1e-9,
+                        "{file} t={} {key}: {g} vs {e}",
+                        want["t"]
+                    );
+                }
+            }
+            let (g, e) = (
+                row["reward"].as_f64().unwrap(),
+                want["reward"].as_f64().unwrap(),
+            );
+            assert!((g - e).abs() <= 1e-9);
+        }
+    }
+    // Actions can also be given inline.
+    let o = rlbook(&[
+        "replay",
+        "--env",
+        "cartpole",
+        "--state",
+        "[0,0,0,0]",
+        "--actions",
+        "[1,0]",
+    ]);
+    assert!(o.status.success());
+    assert_eq!(stdout(&o).lines().count(), 2);
+}
+
+#[test]
+fn figures_can_be_listed_and_unknown_names_rejected() {
+    let o = rlbook(&["figures", "--list"]);
+    assert!(o.status.success());
+    assert!(stdout(&o).contains("reinforce_cartpole"));
+    let out = temp_dir("fig");
+    let o = rlbook(&["figures", "nope", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).starts_with("error: figure = nope: must be one of"));
+    assert!(!out.exists(), "nothing written for a bad name");
+}
+
+/// Every bad input gives a non-zero exit and exactly one line on stderr, without a panic.
+#[test]
+fn bad_arguments_give_one_clear_line() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["train", "reinforce", "--env", "mountaincar"],
+            "env = mountaincar",
+        ),
+        (&["train", "reinforce", "--lr", "-1"], "learning_rate = -1"),
+        (
+            &["train", "reinforce", "--lr", "nan"],
+            "learning_rate = NaN",
+        ),
+        (&["train", "reinforce", "--gamma", "1.5"], "gamma = 1.5"),
+        (
+            &["train", "reinforce", "--episodes", "0"],
+            "episodes_per_batch = 0",
+        ),
+        (&["train", "reinforce", "--iters", "0"], "iterations = 0"),
+        (&["train", "reinforce", "--hidden", "32,0"], "hidden[1] = 0"),
+        (
+            &["train", "reinforce", "--iters", "ten"],
+            "invalid value 'ten'",
+        ),
+        (&["train", "sarsa"], "invalid value 'sarsa'"),
+        (&["train", "reinforce", "--bogus"], "unexpected argument"),
+        (&["frobnicate"], "unrecognized subcommand"),
+        (
+            &[
+                "replay",
+                "--env",
+                "cartpole",
+                "--state",
+                "[0,0,0]",
+                "--actions",
+                "[1]",
+            ],
+            "state",
+        ),
+        (
+            &[
+                "replay",
+                "--env",
+                "cartpole",
+                "--state",
+                "[0,0,",
+                "--actions",
+                "[1]",
+            ],
+            "--state",
+        ),
+        (
+            &[
+                "replay",
+                "--env",
+                "cartpole",
+                "--state",
+                "[0,0,0,0]",
+                "--actions",
+                "[2]",
+            ],
+            "actions[0] = 2",
+        ),
+        (
+            &[
+                "replay",
+                "--env",
+                "cartpole",
+                "--state",
+                "[0,0,0,0]",
+                "--actions",
+                "[1,",
+            ],
+            "actions",
+        ),
+        (
+            &[
+                "replay",
+                "--env",
+                "pendulum",
+                "--state",
+                "[0,0]",
+                "--actions",
+                "[\"x\"]",
+            ],
+            "actions[0]",
+        ),
+        (
+            &[
+                "replay",
+                "--env",
+                "nope",
+                "--state",
+                "[0]",
+                "--actions",
+                "[1]",
+            ],
+            "env = nope",
+        ),
+    ];
+    for (args, needle) in cases {
+        let o = rlbook(args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{args:?}: one line, got {err:?}"
+        );
+        assert!(
+            err.contains(needle),
+            "{args:?}: {err:?} should mention {needle:?}"
+        );
+    }
+}
