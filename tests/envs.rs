@@ -5,7 +5,7 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
 use rlbook::env::tabular::FiniteMdp;
-use rlbook::env::{check_env, make, Action, Env, EpisodeStats, TimeLimit, VecEnv, ENV_NAMES};
+use rlbook::env::{check_env, make, Action, EpisodeStats, TimeLimit, VecEnv, ENV_NAMES};
 
 #[test]
 fn every_registered_env_passes_the_checker() {
@@ -56,8 +56,11 @@ fn episode_stats_close_episodes() {
     assert_eq!(stats.mean_return(), Some(4.0));
 }
 
+/// Observations, rewards, terminated and truncated flags after one vectorized step.
+type Record = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>);
+
 /// Steps a vectorized env with random actions from a fixed stream and records everything.
-fn vec_trace(parallel: bool, name: &str) -> Vec<(Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>)> {
+fn vec_trace(parallel: bool, name: &str) -> Vec<Record> {
     let mut venv = VecEnv::new(|| make(name), 4, 10).unwrap();
     venv.set_parallel(parallel);
     let space = venv.action_space();
@@ -76,7 +79,7 @@ fn vec_env_parallel_is_bitwise_sequential() {
     for name in ["cartpole", "pendulum", "acrobot"] {
         let a = vec_trace(false, name);
         let b = vec_trace(true, name);
-        let bits = |t: &[(Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>)]| {
+        let bits = |t: &[Record]| {
             t.iter()
                 .flat_map(|(o, r, _, _)| o.iter().chain(r).map(|x| x.to_bits()).collect::<Vec<_>>())
                 .collect::<Vec<u64>>()
