@@ -28,7 +28,7 @@ pub enum Error {
         message: String,
     },
     /// A training quantity became NaN or infinite.
-    #[error("non-finite {quantity} at iteration {iteration}")]
+    #[error("training stopped at iteration {iteration}: the {quantity} became NaN or infinite")]
     NonFinite {
         /// Which quantity (loss, gradient, parameter, observation).
         quantity: String,

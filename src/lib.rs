@@ -13,6 +13,7 @@
 //! Later chapters (baselines, NPG, TRPO, GAE, PPO, Dyna, VAML, IterVAML, PAML) join this tree in
 //! lecture order as they are written.
 
+pub mod checkpoint;
 pub mod dist;
 pub mod env;
 pub mod error;

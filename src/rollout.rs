@@ -7,7 +7,7 @@ use nalgebra::DMatrix;
 use rand::Rng;
 
 use crate::env::{Action, Env};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::policy::MlpPolicy;
 
 /// One episode.
@@ -104,10 +104,11 @@ impl EpisodeBatch {
     }
 }
 
-/// Plays one episode from the env's current reset state to termination or truncation.
+/// Plays one episode: `reset(seed)`, then actions `a_t ~ π(·|s_t)` until the episode terminates or
+/// is truncated.
 ///
-/// The env must wrap a time limit (or have terminal states reached with probability one), as
-/// every env from [`crate::env::make`] does.
+/// The env must wrap a time limit (or reach a terminal state with probability one), as every env
+/// from [`crate::env::make`] does.
 pub fn play_episode<R: Rng + ?Sized>(
     env: &mut dyn Env,
     policy: &MlpPolicy,
@@ -118,13 +119,6 @@ pub fn play_episode<R: Rng + ?Sized>(
     let mut obs = env.reset(seed);
     let mut next = vec![0.0; obs.len()];
     loop {
-        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
-            return Err(Error::invalid(
-                format!("observation[{i}]"),
-                obs[i],
-                "the env produced a non-finite observation",
-            ));
-        }
         let (action, log_prob) = policy.act(&obs, rng);
         let out = env.step_into(&action, &mut next)?;
         traj.obs.push(std::mem::replace(&mut obs, next.clone()));
@@ -140,16 +134,32 @@ pub fn play_episode<R: Rng + ?Sized>(
     }
 }
 
-/// Samples `n_episodes` episodes with `policy`, resetting the env without a seed so that it
-/// continues its own random stream (seed it once, before the first batch).
-pub fn collect_episodes<R: Rng + ?Sized>(
+/// Samples `n_episodes` episodes with `policy`. Episode `i` starts from `reset(seed_i)` with
+/// `seed_i` drawn from `episode_seeds`, so a run is fixed by its two streams alone and can be
+/// checkpointed between batches without saving the env's internals.
+pub fn collect_episodes<S: Rng + ?Sized, R: Rng + ?Sized>(
     env: &mut dyn Env,
     policy: &MlpPolicy,
     n_episodes: usize,
+    episode_seeds: &mut S,
     rng: &mut R,
 ) -> Result<EpisodeBatch> {
     let trajectories = (0..n_episodes)
-        .map(|_| play_episode(env, policy, None, rng))
+        .map(|_| play_episode(env, policy, Some(episode_seeds.next_u64()), rng))
         .collect::<Result<Vec<_>>>()?;
     Ok(EpisodeBatch { trajectories })
+}
+
+/// The first kind of batch entry that is NaN or infinite (`"observation"` or `"reward"`), if any.
+pub fn first_non_finite(batch: &EpisodeBatch) -> Option<&'static str> {
+    let bad = |v: &f64| !v.is_finite();
+    for t in &batch.trajectories {
+        if t.obs.iter().flatten().chain(&t.final_obs).any(bad) {
+            return Some("observation");
+        }
+        if t.rewards.iter().any(bad) {
+            return Some("reward");
+        }
+    }
+    None
 }

@@ -46,8 +46,8 @@ fn check_gradient_on(env_name: &str) {
         &mut rng,
     )
     .unwrap();
-    env.reset(Some(3));
-    let batch = collect_episodes(env.as_mut(), &policy, 3, &mut rng).unwrap();
+    let mut seeds = Xoshiro256PlusPlus::seed_from_u64(3);
+    let batch = collect_episodes(env.as_mut(), &policy, 3, &mut seeds, &mut rng).unwrap();
     let gamma = 0.99;
     let g = reinforce_gradient(&policy, &batch, gamma);
     let theta = policy.params();

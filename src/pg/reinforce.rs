@@ -13,21 +13,25 @@
 //! trajectory is weighted by the *whole* trajectory's return — the estimator the slides call
 //! the "single sample estimate", which couples all actions together.
 //!
-//! [`train`] reads top to bottom like the slide: sample N trajectories with π_θ, form the
-//! estimate, take an ascent step θ ← θ + α ĝ (here with Adam), repeat.
+//! [`Reinforce::update`] reads top to bottom like the slide: sample N trajectories with π_θ, form
+//! the estimate, take an ascent step θ ← θ + α ĝ (here with Adam); [`train`] repeats it.
+//! A [`Reinforce`] agent can be saved between updates ([`Reinforce::save`]) and resumed
+//! ([`Reinforce::resume`]) with bitwise the same result as an uninterrupted run.
 
+use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::checkpoint;
 use crate::env::{self, Env};
 use crate::error::{check_at_least, check_in_range, check_positive, Error, Result};
 use crate::nn::Activation;
 use crate::optim::Adam;
 use crate::policy::MlpPolicy;
-use crate::rollout::{collect_episodes, EpisodeBatch};
+use crate::rollout::{collect_episodes, first_non_finite, EpisodeBatch};
 
 /// REINFORCE's settings. [`ReinforceConfig::default`] solves CartPole-v1.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -105,6 +109,8 @@ pub struct IterationLog {
     pub grad_norm: f64,
     /// Mean policy entropy over the batch's states.
     pub entropy: f64,
+    /// The surrogate loss `−(1/N) Σ_i Σ_t log π_θ(a_t|s_t) R(τ_i)` whose gradient is `−ĝ`.
+    pub loss: f64,
     /// Seconds since training started.
     pub wall_s: f64,
 }
@@ -143,82 +149,220 @@ pub fn mean_entropy(policy: &MlpPolicy, batch: &EpisodeBatch) -> f64 {
     dists.iter().map(|d| d.entropy()).sum::<f64>() / dists.len().max(1) as f64
 }
 
-/// Trains a fresh policy on `config.env`, calling `on_iteration` after every update.
+/// The surrogate loss `−(1/N) Σ_i Σ_t log π_θ(a_t|s_t) R(τ_i)` at the policy that sampled the
+/// batch (its log-probabilities were recorded while acting).
+pub fn surrogate_loss(batch: &EpisodeBatch, gamma: f64) -> f64 {
+    let n = batch.n_episodes() as f64;
+    -batch
+        .trajectories
+        .iter()
+        .map(|t| t.log_probs.iter().sum::<f64>() * t.discounted_return(gamma))
+        .sum::<f64>()
+        / n
+}
+
+/// Everything a REINFORCE run carries from one update to the next — what a checkpoint holds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReinforceState {
+    /// The run's configuration.
+    pub config: ReinforceConfig,
+    /// The current policy π_θ.
+    pub policy: MlpPolicy,
+    /// Adam's moments and step count.
+    pub optimizer: Adam,
+    /// The stream that samples actions.
+    pub action_rng: Xoshiro256PlusPlus,
+    /// The stream that draws each episode's reset seed.
+    pub episode_seeds: Xoshiro256PlusPlus,
+    /// Updates done.
+    pub iteration: usize,
+    /// Environment steps taken.
+    pub env_steps: usize,
+    /// Seconds spent in earlier sessions of this run (before a resume).
+    pub wall_s: f64,
+    /// One row per update so far.
+    pub logs: Vec<IterationLog>,
+}
+
+/// A REINFORCE run in progress: its state and the env it samples from.
+pub struct Reinforce {
+    /// The state a checkpoint saves.
+    pub state: ReinforceState,
+    env: Box<dyn Env>,
+    session_start: Instant,
+}
+
+impl Reinforce {
+    /// A fresh run: the policy initialised and the streams seeded from `config.seed`.
+    pub fn new(config: &ReinforceConfig) -> Result<Self> {
+        config.validate()?;
+        let env = env::make(&config.env)?;
+        let mut init_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+        let policy = MlpPolicy::for_spaces(
+            &env.observation_space(),
+            &env.action_space(),
+            &config.hidden,
+            Activation::Tanh,
+            &mut init_rng,
+        )?;
+        let optimizer = Adam::new(policy.n_params(), config.learning_rate, config.adam_eps)?;
+        // Independent streams from one seed: actions, and the reset seed of each episode.
+        let action_rng = init_rng.clone();
+        init_rng.long_jump();
+        let state = ReinforceState {
+            config: config.clone(),
+            policy,
+            optimizer,
+            action_rng,
+            episode_seeds: init_rng,
+            iteration: 0,
+            env_steps: 0,
+            wall_s: 0.0,
+            logs: Vec::new(),
+        };
+        Self::from_state(state)
+    }
+
+    /// Continues a run from its saved state.
+    pub fn from_state(state: ReinforceState) -> Result<Self> {
+        state.config.validate()?;
+        let env = env::make(&state.config.env)?;
+        let expected = MlpPolicy::for_spaces(
+            &env.observation_space(),
+            &env.action_space(),
+            &state.config.hidden,
+            Activation::Tanh,
+            &mut Xoshiro256PlusPlus::seed_from_u64(0),
+        )?;
+        if expected.n_params() != state.policy.n_params() {
+            return Err(Error::invalid(
+                "checkpoint policy",
+                format!("{} parameters", state.policy.n_params()),
+                format!(
+                    "must have {} for env {} and hidden {:?}",
+                    expected.n_params(),
+                    state.config.env,
+                    state.config.hidden
+                ),
+            ));
+        }
+        Ok(Reinforce {
+            state,
+            env,
+            session_start: Instant::now(),
+        })
+    }
+
+    /// True once the configured number of updates or the step budget is used up.
+    pub fn is_done(&self) -> bool {
+        let s = &self.state;
+        s.iteration >= s.config.iterations
+            || s.config
+                .max_env_steps
+                .is_some_and(|budget| s.env_steps >= budget)
+    }
+
+    /// Writes the run's checkpoint to `path` (atomically).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut state = self.state.clone();
+        state.wall_s = self.wall_s();
+        checkpoint::save(path, "reinforce", &state)
+    }
+
+    /// Reads a checkpoint written by [`Reinforce::save`].
+    pub fn resume(path: &Path) -> Result<Self> {
+        Self::from_state(checkpoint::load(path, "reinforce")?)
+    }
+
+    fn wall_s(&self) -> f64 {
+        self.state.wall_s + self.session_start.elapsed().as_secs_f64()
+    }
+
+    // ANCHOR: train
+    /// One update: sample N trajectories, estimate ∇J(θ), take one ascent step.
+    ///
+    /// Stops with [`Error::NonFinite`] naming the first quantity (observation, reward, loss,
+    /// policy gradient, parameter) that is NaN or infinite; the state is then left as it was
+    /// before the update.
+    pub fn update(&mut self) -> Result<&IterationLog> {
+        let s = &mut self.state;
+        let iteration = s.iteration;
+        let non_finite = |quantity: &str| Error::NonFinite {
+            quantity: quantity.to_string(),
+            iteration,
+        };
+
+        // 1. Sample N trajectories τ_i ~ π_θ.
+        let batch = collect_episodes(
+            self.env.as_mut(),
+            &s.policy,
+            s.config.episodes_per_batch,
+            &mut s.episode_seeds,
+            &mut s.action_rng,
+        )?;
+        if let Some(quantity) = first_non_finite(&batch) {
+            return Err(non_finite(quantity));
+        }
+
+        // 2. Estimate ∇J(θ) by the log-derivative trick.
+        let grad = reinforce_gradient(&s.policy, &batch, s.config.gamma);
+        let loss = surrogate_loss(&batch, s.config.gamma);
+        if !loss.is_finite() {
+            return Err(non_finite("loss"));
+        }
+        if grad.iter().any(|g| !g.is_finite()) {
+            return Err(non_finite("policy gradient"));
+        }
+
+        // 3. Ascend: θ ← θ + α ĝ (Adam minimizes, so it is handed −ĝ).
+        let mut theta = s.policy.params();
+        let mut optimizer = s.optimizer.clone();
+        optimizer.step(&mut theta, &(-&grad));
+        if theta.iter().any(|p| !p.is_finite()) {
+            return Err(non_finite("parameter"));
+        }
+        let entropy = mean_entropy(&s.policy, &batch);
+        s.policy.set_params(&theta)?;
+        s.optimizer = optimizer;
+
+        s.env_steps += batch.n_steps();
+        s.iteration += 1;
+        let returns = batch.episode_returns();
+        let log = IterationLog {
+            iteration,
+            env_steps: s.env_steps,
+            mean_return: returns.iter().sum::<f64>() / returns.len() as f64,
+            mean_length: batch.n_steps() as f64 / batch.n_episodes() as f64,
+            grad_norm: grad.norm(),
+            entropy,
+            loss,
+            wall_s: s.wall_s + self.session_start.elapsed().as_secs_f64(),
+        };
+        s.logs.push(log);
+        Ok(s.logs.last().expect("just pushed"))
+    }
+}
+
+/// Trains a fresh policy with `config`, calling `on_iteration` after every update.
 pub fn train(
     config: &ReinforceConfig,
     on_iteration: &mut dyn FnMut(&IterationLog),
 ) -> Result<ReinforceRun> {
-    config.validate()?;
-    let mut env = env::make(&config.env)?;
-    train_on(env.as_mut(), config, on_iteration)
-}
-
-// ANCHOR: train
-/// The REINFORCE loop on a given env (its name in `config` is not used).
-pub fn train_on(
-    env: &mut dyn Env,
-    config: &ReinforceConfig,
-    on_iteration: &mut dyn FnMut(&IterationLog),
-) -> Result<ReinforceRun> {
-    config.validate()?;
-    let start = Instant::now();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
-    let mut policy = MlpPolicy::for_spaces(
-        &env.observation_space(),
-        &env.action_space(),
-        &config.hidden,
-        Activation::Tanh,
-        &mut rng,
-    )?;
-    let mut theta = policy.params();
-    let mut adam = Adam::new(theta.len(), config.learning_rate, config.adam_eps)?;
-    env.reset(Some(config.seed)); // seeds the env's own stream; episodes continue it
-    let mut logs = Vec::new();
-    let mut env_steps = 0;
-
-    for iteration in 0..config.iterations {
-        // 1. Sample N trajectories τ_i ~ π_θ.
-        let batch = collect_episodes(env, &policy, config.episodes_per_batch, &mut rng)?;
-        env_steps += batch.n_steps();
-
-        // 2. Estimate ∇J(θ) by the log-derivative trick.
-        let grad = reinforce_gradient(&policy, &batch, config.gamma);
-        let grad_norm = grad.norm();
-        if !grad_norm.is_finite() {
-            return Err(Error::NonFinite {
-                quantity: "policy gradient".to_string(),
-                iteration,
-            });
-        }
-
-        // 3. Ascend: θ ← θ + α ĝ (Adam minimizes, so it is handed −ĝ).
-        let entropy = mean_entropy(&policy, &batch);
-        adam.step(&mut theta, &(-grad));
-        policy.set_params(&theta)?;
-
-        let returns = batch.episode_returns();
-        let log = IterationLog {
-            iteration,
-            env_steps,
-            mean_return: returns.iter().sum::<f64>() / returns.len() as f64,
-            mean_length: batch.n_steps() as f64 / batch.n_episodes() as f64,
-            grad_norm,
-            entropy,
-            wall_s: start.elapsed().as_secs_f64(),
-        };
-        on_iteration(&log);
-        logs.push(log);
-        if config
-            .max_env_steps
-            .is_some_and(|budget| env_steps >= budget)
-        {
-            break;
-        }
+    let mut agent = Reinforce::new(config)?;
+    while !agent.is_done() {
+        on_iteration(agent.update()?);
     }
-    Ok(ReinforceRun {
-        policy,
-        logs,
-        config: config.clone(),
-    })
+    Ok(agent.into_run())
 }
 // ANCHOR_END: train
+
+impl Reinforce {
+    /// The finished run: policy, logs and configuration.
+    pub fn into_run(self) -> ReinforceRun {
+        ReinforceRun {
+            policy: self.state.policy,
+            logs: self.state.logs,
+            config: self.state.config,
+        }
+    }
+}
