@@ -27,7 +27,9 @@ pub mod optim;
 pub mod pg;
 pub mod plot;
 pub mod policy;
+pub mod render;
 pub mod replay;
 pub mod rollout;
+pub mod runlog;
 
 pub use error::{Error, Result};

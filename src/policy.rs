@@ -36,6 +36,24 @@ impl ActionDist {
         }
     }
 
+    /// The most likely action: the arg-max category, or the Gaussian's mean.
+    pub fn mode(&self) -> Action {
+        match self {
+            ActionDist::Categorical(c) => {
+                let best = c
+                    .probs
+                    .iter()
+                    .enumerate()
+                    .fold(
+                        (0, f64::NEG_INFINITY),
+                        |b, (i, &p)| if p > b.1 { (i, p) } else { b },
+                    );
+                Action::Discrete(best.0)
+            }
+            ActionDist::Gaussian(g) => Action::Continuous(g.mean.clone()),
+        }
+    }
+
     /// `log π(a|s)`. The action must be of the distribution's kind.
     pub fn log_prob(&self, a: &Action) -> f64 {
         match (self, a) {

@@ -163,3 +163,75 @@ pub fn first_non_finite(batch: &EpisodeBatch) -> Option<&'static str> {
     }
     None
 }
+
+/// What [`evaluate`] measures.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Evaluation {
+    /// Undiscounted return of each episode.
+    pub returns: Vec<f64>,
+    /// Length of each episode.
+    pub lengths: Vec<usize>,
+    /// Internal env states of the first episode (initial state included), for rendering.
+    pub first_episode_states: Vec<Vec<f64>>,
+}
+
+impl Evaluation {
+    /// Mean return.
+    pub fn mean_return(&self) -> f64 {
+        self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+
+    /// Sample standard deviation of the return (0 for one episode).
+    pub fn std_return(&self) -> f64 {
+        let n = self.returns.len();
+        if n < 2 {
+            return 0.0;
+        }
+        let m = self.mean_return();
+        (self.returns.iter().map(|r| (r - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    }
+}
+
+/// Plays `episodes` episodes (episode `i` from `reset(seed + i)`), sampling actions from the
+/// policy or, with `deterministic`, taking its most likely action.
+pub fn evaluate<R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    policy: &MlpPolicy,
+    episodes: usize,
+    seed: u64,
+    deterministic: bool,
+    rng: &mut R,
+) -> Result<Evaluation> {
+    let mut eval = Evaluation {
+        returns: Vec::with_capacity(episodes),
+        lengths: Vec::with_capacity(episodes),
+        first_episode_states: Vec::new(),
+    };
+    for i in 0..episodes {
+        let mut obs = env.reset(Some(seed.wrapping_add(i as u64)));
+        let (mut total, mut length) = (0.0, 0);
+        if i == 0 {
+            eval.first_episode_states.push(env.state());
+        }
+        loop {
+            let dist = policy.dist(&obs);
+            let action = if deterministic {
+                dist.mode()
+            } else {
+                dist.sample(rng)
+            };
+            let out = env.step_into(&action, &mut obs)?;
+            total += out.reward;
+            length += 1;
+            if i == 0 {
+                eval.first_episode_states.push(env.state());
+            }
+            if out.done() {
+                break;
+            }
+        }
+        eval.returns.push(total);
+        eval.lengths.push(length);
+    }
+    Ok(eval)
+}

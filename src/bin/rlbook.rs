@@ -10,10 +10,14 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rlbook::checkpoint;
 use rlbook::env::{self, ENV_NAMES};
-use rlbook::error::{Error, Result};
-use rlbook::io::write_atomic;
-use rlbook::pg::reinforce::{self, IterationLog, ReinforceConfig};
+use rlbook::error::{check_at_least, Error, Result};
+use rlbook::pg::reinforce::{Reinforce, ReinforceConfig};
+use rlbook::rollout::evaluate;
+use rlbook::runlog::{plot_runs, write_run, RunLog};
 
 #[derive(Parser)]
 #[command(
@@ -42,8 +46,41 @@ enum Command {
         #[arg(long)]
         actions: String,
     },
+    /// Evaluate a saved policy: mean ± std return over N episodes, optionally a GIF of the first.
+    Eval {
+        /// A checkpoint.json, or the run folder holding one.
+        checkpoint: PathBuf,
+        /// Episodes to play.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the first episode's reset (episode i uses seed + i) and of the action sampling.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Take the most likely action instead of sampling.
+        #[arg(long)]
+        deterministic: bool,
+        /// Write the first episode as a GIF animation to this path.
+        #[arg(long)]
+        render: Option<PathBuf>,
+    },
+    /// Overlay runs (mean ± std over runs that differ only in their seed) into an SVG.
+    Plot {
+        /// Run folders (each with metrics.csv and summary.json).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// The SVG to write.
+        #[arg(long, default_value = "runs/plot.svg")]
+        out: PathBuf,
+        /// The x axis: a metrics column such as iteration or env_steps.
+        #[arg(long, default_value = "env_steps")]
+        x: String,
+        /// The y axis: a metrics column such as mean_return.
+        #[arg(long, default_value = "mean_return")]
+        metric: String,
+    },
     /// List the environments with their spaces.
     Envs,
+
     /// Regenerate the book's figures (all, or the one named).
     Figures {
         /// A figure name; omit for all.
@@ -67,21 +104,27 @@ enum Algorithm {
 struct TrainArgs {
     /// The algorithm.
     algorithm: Algorithm,
-    /// Env name or id.
-    #[arg(long, default_value = "cartpole")]
-    env: String,
-    /// Number of updates.
+    /// Env name or id [default: cartpole].
+    #[arg(long)]
+    env: Option<String>,
+    /// Number of updates (with --resume: the new total).
     #[arg(long)]
     iters: Option<usize>,
     /// Budget of environment steps (training stops once it is used up).
     #[arg(long)]
     steps: Option<usize>,
-    /// Random seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Output folder.
-    #[arg(long, default_value = "runs/latest")]
-    out: PathBuf,
+    /// Random seed [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output folder [default: runs/latest, or the resumed run's folder].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run saved in this folder (its checkpoint.json) instead of starting afresh.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Save checkpoint.json and the metrics every this many updates.
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
     /// Episodes per update (REINFORCE's N).
     #[arg(long)]
     episodes: Option<usize>,
@@ -94,6 +137,23 @@ struct TrainArgs {
     /// Hidden-layer widths, comma-separated, e.g. 64,64.
     #[arg(long, value_delimiter = ',')]
     hidden: Option<Vec<usize>>,
+}
+
+impl TrainArgs {
+    /// The configuration flags given; they cannot change on --resume.
+    fn config_flags(&self) -> Vec<&'static str> {
+        [
+            ("--env", self.env.is_some()),
+            ("--seed", self.seed.is_some()),
+            ("--episodes", self.episodes.is_some()),
+            ("--lr", self.lr.is_some()),
+            ("--gamma", self.gamma.is_some()),
+            ("--hidden", self.hidden.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
 }
 
 fn main() -> ExitCode {
@@ -133,6 +193,33 @@ fn run(command: Command) -> Result<()> {
             state,
             actions,
         } => replay(&env, &state, &actions),
+        Command::Eval {
+            checkpoint,
+            episodes,
+            seed,
+            deterministic,
+            render,
+        } => eval(
+            &checkpoint,
+            episodes,
+            seed,
+            deterministic,
+            render.as_deref(),
+        ),
+        Command::Plot {
+            runs,
+            out,
+            x,
+            metric,
+        } => {
+            let logs = runs
+                .iter()
+                .map(|d| RunLog::read(d))
+                .collect::<Result<Vec<_>>>()?;
+            plot_runs(&logs, &x, &metric)?.save(&out)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
         Command::Envs => {
             for (short, _) in ENV_NAMES {
                 let e = env::make(short)?;
@@ -175,94 +262,179 @@ fn progress_bar(total: u64) -> ProgressBar {
 }
 
 fn train(args: TrainArgs) -> Result<()> {
+    check_at_least("checkpoint_every", args.checkpoint_every, 1)?;
     match args.algorithm {
         Algorithm::Reinforce => {
-            let defaults = ReinforceConfig::default();
-            let config = ReinforceConfig {
-                env: args.env.clone(),
-                seed: args.seed,
-                // With only a step budget, iterate until the budget is used up.
-                iterations: args.iters.unwrap_or(if args.steps.is_some() {
-                    usize::MAX
-                } else {
-                    defaults.iterations
-                }),
-                max_env_steps: args.steps,
-                episodes_per_batch: args.episodes.unwrap_or(defaults.episodes_per_batch),
-                learning_rate: args.lr.unwrap_or(defaults.learning_rate),
-                gamma: args.gamma.unwrap_or(defaults.gamma),
-                hidden: args.hidden.clone().unwrap_or(defaults.hidden),
-                ..defaults
+            let (mut agent, out) = match &args.resume {
+                Some(dir) => resume_reinforce(&args, dir)?,
+                None => {
+                    let defaults = ReinforceConfig::default();
+                    let config = ReinforceConfig {
+                        env: args.env.clone().unwrap_or(defaults.env.clone()),
+                        seed: args.seed.unwrap_or(defaults.seed),
+                        // With only a step budget, iterate until the budget is used up.
+                        iterations: args.iters.unwrap_or(if args.steps.is_some() {
+                            usize::MAX
+                        } else {
+                            defaults.iterations
+                        }),
+                        max_env_steps: args.steps,
+                        episodes_per_batch: args.episodes.unwrap_or(defaults.episodes_per_batch),
+                        learning_rate: args.lr.unwrap_or(defaults.learning_rate),
+                        gamma: args.gamma.unwrap_or(defaults.gamma),
+                        hidden: args.hidden.clone().unwrap_or(defaults.hidden.clone()),
+                        ..defaults
+                    };
+                    let out = args
+                        .out
+                        .clone()
+                        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+                    (Reinforce::new(&config)?, out)
+                }
             };
-            config.validate()?;
-            env::make(&config.env)?;
-            let bar = progress_bar(match args.steps {
+            let config = &agent.state.config;
+            let by_steps = config.max_env_steps.is_some();
+            let bar = progress_bar(match config.max_env_steps {
                 Some(s) => s as u64,
                 None => config.iterations as u64,
             });
-            let by_steps = args.steps.is_some();
-            let run = reinforce::train(&config, &mut |log: &IterationLog| {
+            while !agent.is_done() {
+                let log = agent.update()?;
                 bar.set_position(if by_steps {
                     log.env_steps as u64
                 } else {
                     log.iteration as u64 + 1
                 });
                 bar.set_message(format!("return {:.1}", log.mean_return));
-            })?;
+                if agent.state.iteration % args.checkpoint_every == 0 {
+                    save_reinforce(&agent, &out)?;
+                }
+            }
+            save_reinforce(&agent, &out)?;
             bar.finish_and_clear();
-            write_run(&args.out, "reinforce", &run.logs, &run.config)
+            let s = &agent.state;
+            match s.logs.last() {
+                Some(last) => println!(
+                    "reinforce on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
+                    s.config.env,
+                    last.mean_return,
+                    s.env_steps,
+                    last.wall_s,
+                    out.display()
+                ),
+                None => println!("nothing to do: the run has no updates to make"),
+            }
+            Ok(())
         }
     }
 }
 
-/// Writes metrics.csv (one row per iteration) and summary.json, each atomically.
-fn write_run(
-    out: &Path,
-    algorithm: &str,
-    logs: &[IterationLog],
-    config: &impl serde::Serialize,
-) -> Result<()> {
-    let mut csv =
-        String::from("iteration,env_steps,mean_return,mean_length,grad_norm,entropy,wall_s\n");
-    for l in logs {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            l.iteration,
-            l.env_steps,
-            l.mean_return,
-            l.mean_length,
-            l.grad_norm,
-            l.entropy,
-            l.wall_s
+/// Loads the run in `dir`; only the budget (--iters, --steps) and --out may change.
+fn resume_reinforce(args: &TrainArgs, dir: &Path) -> Result<(Reinforce, PathBuf)> {
+    if let Some(flag) = args.config_flags().first() {
+        return Err(Error::invalid(
+            *flag,
+            "given with --resume",
+            "a resumed run keeps its configuration; only --iters, --steps and --out may change",
         ));
     }
-    let last = logs
-        .last()
-        .ok_or_else(|| Error::invalid("iters", 0, "must be at least 1"))?;
-    let summary = serde_json::json!({
-        "algorithm": algorithm,
-        "rlbook_version": env!("CARGO_PKG_VERSION"),
-        "final_return": last.mean_return,
-        "env_steps": last.env_steps,
-        "iterations": logs.len(),
-        "wall_s": last.wall_s,
-        "seed": serde_json::to_value(config).ok().and_then(|c| c.get("seed").cloned()),
-        "config": config,
-    });
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::json("summary", e))?;
-    write_atomic(&out.join("metrics.csv"), csv.as_bytes())?;
-    write_atomic(&out.join("summary.json"), text.as_bytes())?;
+    let mut agent = Reinforce::resume(&checkpoint_path(dir))?;
+    if let Some(iters) = args.iters {
+        agent.state.config.iterations = iters;
+    }
+    if args.steps.is_some() {
+        agent.state.config.max_env_steps = args.steps;
+    }
+    agent.state.config.validate()?;
+    Ok((agent, args.out.clone().unwrap_or_else(|| dir.to_path_buf())))
+}
+
+/// Writes checkpoint.json, metrics.csv and summary.json of the run so far.
+fn save_reinforce(agent: &Reinforce, out: &Path) -> Result<()> {
+    agent.save(&out.join(checkpoint::FILE_NAME))?;
+    let s = &agent.state;
+    let last = s.logs.last();
+    write_run(
+        out,
+        "reinforce",
+        &s.logs,
+        &s.config,
+        last.map_or(f64::NAN, |l| l.mean_return),
+        s.env_steps,
+        last.map_or(0.0, |l| l.wall_s),
+    )
+}
+
+/// A checkpoint file, given itself or the run folder holding it.
+fn checkpoint_path(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join(checkpoint::FILE_NAME)
+    } else {
+        path.to_path_buf()
+    }
+}
+
+fn eval(
+    path: &Path,
+    episodes: usize,
+    seed: u64,
+    deterministic: bool,
+    render: Option<&Path>,
+) -> Result<()> {
+    check_at_least("episodes", episodes, 1)?;
+    let file = checkpoint_path(path);
+    let (algorithm, _) = checkpoint::read(&file)?;
+    let (policy, env_name) = match algorithm.as_str() {
+        "reinforce" => {
+            let agent = Reinforce::resume(&file)?;
+            (agent.state.policy, agent.state.config.env)
+        }
+        other => {
+            return Err(Error::invalid(
+                "algorithm",
+                other,
+                "eval knows reinforce checkpoints",
+            ));
+        }
+    };
+    let mut env = env::make(&env_name)?;
+    if let Some(gif) = render {
+        if !rlbook::render::can_render(env.id()) {
+            return Err(Error::invalid(
+                "--render",
+                env.id(),
+                "no renderer for this env",
+            ));
+        }
+        if gif.extension().is_none_or(|e| e != "gif") {
+            return Err(Error::invalid(
+                "--render",
+                gif.display(),
+                "must be a .gif path",
+            ));
+        }
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let result = evaluate(
+        env.as_mut(),
+        &policy,
+        episodes,
+        seed,
+        deterministic,
+        &mut rng,
+    )?;
     println!(
-        "{algorithm} on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
-        serde_json::to_value(config)
-            .ok()
-            .and_then(|c| c.get("env").and_then(|e| e.as_str().map(String::from)))
-            .unwrap_or_default(),
-        last.mean_return,
-        last.env_steps,
-        last.wall_s,
-        out.display()
+        "{algorithm} on {}: return {:.2} ± {:.2} (mean ± std over {episodes} episodes, mean length {:.1})",
+        env.id(),
+        result.mean_return(),
+        result.std_return(),
+        result.lengths.iter().sum::<usize>() as f64 / episodes as f64
     );
+    if let Some(gif) = render {
+        let frame_ms = if env.id() == "Pendulum-v1" { 50 } else { 20 };
+        rlbook::render::episode_gif(env.id(), &result.first_episode_states, frame_ms, gif)?;
+        println!("wrote {}", gif.display());
+    }
     Ok(())
 }
 
