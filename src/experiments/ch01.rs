@@ -53,3 +53,43 @@ pub fn figure_config() -> ReinforceConfig {
         ..ReinforceConfig::default()
     }
 }
+
+/// A markdown table of the sweep, one row per seed: the first batch's mean return (the nearly
+/// uniform initial policy), the returns at the middle and last update, the best batch and when it
+/// came, the first update whose batch averaged 500 (every episode reached the time limit), and
+/// the environment steps used.
+pub fn seed_table(sweep: &SeedSweep) -> String {
+    let mut t = String::from(
+        "| seed | first batch | update 59 | last update | best batch (update) | first update averaging 500 | environment steps |\n\
+         |---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for run in &sweep.runs {
+        let logs = &run.logs;
+        let at = |i: usize| {
+            logs.get(i)
+                .map_or("—".to_string(), |l| format!("{:.2}", l.mean_return))
+        };
+        let best = logs.iter().fold(
+            &logs[0],
+            |b, l| if l.mean_return > b.mean_return { l } else { b },
+        );
+        let perfect = logs
+            .iter()
+            .find(|l| l.mean_return >= 500.0)
+            .map_or("—".to_string(), |l| l.iteration.to_string());
+        let last = logs.last().expect("a run has at least one update");
+        t.push_str(&format!(
+            "| {} | {} | {} | {:.2} (update {}) | {:.2} (update {}) | {} | {} |\n",
+            run.config.seed,
+            at(0),
+            at(59),
+            last.mean_return,
+            last.iteration,
+            best.mean_return,
+            best.iteration,
+            perfect,
+            last.env_steps
+        ));
+    }
+    t
+}

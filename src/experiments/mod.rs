@@ -11,10 +11,12 @@ use crate::error::{Error, Result};
 /// The figures `rlbook figures` knows, with a one-line description.
 pub const FIGURES: &[(&str, &str)] = &[(
     "reinforce_cartpole",
-    "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds",
+    "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
 )];
 
-/// Regenerates one figure (or all, for `None`) into `out_dir`, returning the files written.
+/// Regenerates one figure (or all, for `None`) into `out_dir`, returning the files written (an
+/// SVG per figure, and for some a markdown table of the numbers behind it, which the book
+/// includes rather than copies).
 pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> {
     if let Some(n) = name {
         if !FIGURES.iter().any(|(f, _)| *f == n) {
@@ -33,6 +35,9 @@ pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> 
             "reinforce_cartpole" => {
                 let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &ch01::figure_config())?;
                 exp.figure.save(&path)?;
+                let table = out_dir.join(format!("{figure}_seeds.md"));
+                crate::io::write_atomic(&table, ch01::seed_table(&exp).as_bytes())?;
+                written.push(table);
             }
             other => unreachable!("figure {other} is listed but has no generator"),
         }

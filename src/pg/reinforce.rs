@@ -56,6 +56,7 @@ pub struct ReinforceConfig {
     pub hidden: Vec<usize>,
 }
 
+// ANCHOR: config_default
 impl Default for ReinforceConfig {
     fn default() -> Self {
         ReinforceConfig {
@@ -71,6 +72,7 @@ impl Default for ReinforceConfig {
         }
     }
 }
+// ANCHOR_END: config_default
 
 impl ReinforceConfig {
     /// Checks every field; the error names the field, the value and what is allowed.

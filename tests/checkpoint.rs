@@ -1,0 +1,247 @@
+//! Checkpoints and determinism: a resumed run is bitwise the uninterrupted one; a seed fixes a
+//! run whatever the thread count; corrupt or incompatible checkpoints are refused clearly.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use rlbook::checkpoint;
+use rlbook::pg::reinforce::{IterationLog, Reinforce, ReinforceConfig};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rlbook-ckpt-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every logged number but the wall-clock time, as bits.
+fn log_bits(logs: &[IterationLog]) -> Vec<[u64; 7]> {
+    logs.iter()
+        .map(|l| {
+            [
+                l.iteration as u64,
+                l.env_steps as u64,
+                l.mean_return.to_bits(),
+                l.mean_length.to_bits(),
+                l.grad_norm.to_bits(),
+                l.entropy.to_bits(),
+                l.loss.to_bits(),
+            ]
+        })
+        .collect()
+}
+
+fn config(env: &str) -> ReinforceConfig {
+    ReinforceConfig {
+        env: env.into(),
+        seed: 42,
+        iterations: 12,
+        episodes_per_batch: 5,
+        ..ReinforceConfig::default()
+    }
+}
+
+#[test]
+fn resumed_run_is_bitwise_the_uninterrupted_run() {
+    for env in ["cartpole", "pendulum", "acrobot"] {
+        let mut straight = Reinforce::new(&config(env)).unwrap();
+        while !straight.is_done() {
+            straight.update().unwrap();
+        }
+
+        let dir = temp_dir(env);
+        let path = dir.join("checkpoint.json");
+        let mut first = Reinforce::new(&config(env)).unwrap();
+        for _ in 0..5 {
+            first.update().unwrap();
+        }
+        first.save(&path).unwrap();
+        drop(first);
+        let mut resumed = Reinforce::resume(&path).unwrap();
+        assert_eq!(resumed.state.iteration, 5);
+        while !resumed.is_done() {
+            resumed.update().unwrap();
+        }
+
+        let a = straight.state.policy.params();
+        let b = resumed.state.policy.params();
+        assert!(
+            a.iter()
+                .zip(b.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{env}: parameters differ"
+        );
+        assert_eq!(
+            log_bits(&straight.state.logs),
+            log_bits(&resumed.state.logs),
+            "{env}"
+        );
+        assert_eq!(straight.state.optimizer, resumed.state.optimizer);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run_and_another_seed_another() {
+    let run = |seed| {
+        let mut a = Reinforce::new(&ReinforceConfig {
+            seed,
+            ..config("cartpole")
+        })
+        .unwrap();
+        while !a.is_done() {
+            a.update().unwrap();
+        }
+        (a.state.policy.params(), log_bits(&a.state.logs))
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7).1, run(8).1);
+}
+
+fn cli_train(out: &std::path::Path, threads: &str) {
+    let status = Command::new(env!("CARGO_BIN_EXE_rlbook"))
+        .args([
+            "train",
+            "reinforce",
+            "--iters",
+            "8",
+            "--episodes",
+            "5",
+            "--seed",
+            "5",
+            "--out",
+        ])
+        .arg(out)
+        .env("RAYON_NUM_THREADS", threads)
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+fn metrics_without_wall(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+fn checkpoint_params(dir: &std::path::Path) -> serde_json::Value {
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap())
+            .unwrap();
+    doc["state"]["policy"].clone()
+}
+
+#[test]
+fn thread_count_does_not_change_results() {
+    let one = temp_dir("threads1");
+    let two = temp_dir("threads2");
+    cli_train(&one, "1");
+    cli_train(&two, "2");
+    assert_eq!(metrics_without_wall(&one), metrics_without_wall(&two));
+    assert_eq!(checkpoint_params(&one), checkpoint_params(&two));
+    let _ = std::fs::remove_dir_all(one);
+    let _ = std::fs::remove_dir_all(two);
+}
+
+#[test]
+fn cli_resume_matches_an_uninterrupted_cli_run() {
+    let bin = env!("CARGO_BIN_EXE_rlbook");
+    let full = temp_dir("cli-full");
+    let part = temp_dir("cli-part");
+    let run = |args: &[&str]| assert!(Command::new(bin).args(args).status().unwrap().success());
+    run(&[
+        "train",
+        "reinforce",
+        "--iters",
+        "10",
+        "--seed",
+        "9",
+        "--out",
+        full.to_str().unwrap(),
+    ]);
+    run(&[
+        "train",
+        "reinforce",
+        "--iters",
+        "4",
+        "--seed",
+        "9",
+        "--out",
+        part.to_str().unwrap(),
+    ]);
+    run(&[
+        "train",
+        "reinforce",
+        "--resume",
+        part.to_str().unwrap(),
+        "--iters",
+        "10",
+    ]);
+    assert_eq!(metrics_without_wall(&full), metrics_without_wall(&part));
+    assert_eq!(checkpoint_params(&full), checkpoint_params(&part));
+    let _ = std::fs::remove_dir_all(full);
+    let _ = std::fs::remove_dir_all(part);
+}
+
+#[test]
+fn corrupt_or_incompatible_checkpoints_are_refused_clearly() {
+    let dir = temp_dir("corrupt");
+    let good = dir.join("good.json");
+    let mut agent = Reinforce::new(&config("cartpole")).unwrap();
+    agent.update().unwrap();
+    agent.save(&good).unwrap();
+    let text = std::fs::read_to_string(&good).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+
+    let mut edited = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut d = doc.clone();
+        edit(&mut d);
+        let p = dir.join(name);
+        std::fs::write(&p, d.to_string()).unwrap();
+        p
+    };
+    let wrong_version = edited("v2.json", &|d| d["version"] = 2.into());
+    let wrong_algo = edited("ppo.json", &|d| d["algorithm"] = "ppo".into());
+    let wrong_format = edited("fmt.json", &|d| d["format"] = "pickle".into());
+    let no_state = edited("nostate.json", &|d| {
+        d.as_object_mut().unwrap().remove("state");
+    });
+    let bad_policy = edited("shape.json", &|d| {
+        d["state"]["config"]["hidden"] = serde_json::json!([7]);
+    });
+    let bad_field = edited("field.json", &|d| d["state"]["iteration"] = "many".into());
+    let truncated = dir.join("truncated.json");
+    std::fs::write(&truncated, &text[..text.len() / 2]).unwrap();
+    let missing = dir.join("missing.json");
+
+    let cases = [
+        (
+            wrong_version,
+            "version = 2: this rlbook reads checkpoint version 1",
+        ),
+        (
+            wrong_algo,
+            "algorithm = ppo: expected a reinforce checkpoint",
+        ),
+        (wrong_format, "must be \"rlbook-checkpoint\""),
+        (no_state, "state = missing"),
+        (bad_policy, "checkpoint policy"),
+        (bad_field, "state"),
+        (truncated, "EOF"),
+        (missing, "No such file"),
+    ];
+    for (path, needle) in cases {
+        let err = match Reinforce::resume(&path) {
+            Ok(_) => panic!("{} was accepted", path.display()),
+            Err(e) => e.to_string(),
+        };
+        assert!(err.contains(needle), "{}: {err}", path.display());
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+    assert!(Reinforce::resume(&good).is_ok());
+    let (algo, _) = checkpoint::read(&good).unwrap();
+    assert_eq!(algo, "reinforce");
+    let _ = std::fs::remove_dir_all(dir);
+}
