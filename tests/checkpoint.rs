@@ -195,7 +195,7 @@ fn corrupt_or_incompatible_checkpoints_are_refused_clearly() {
     let text = std::fs::read_to_string(&good).unwrap();
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
 
-    let mut edited = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
+    let edited = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
         let mut d = doc.clone();
         edit(&mut d);
         let p = dir.join(name);
