@@ -313,3 +313,103 @@ fn bad_arguments_give_one_clear_line() {
         );
     }
 }
+
+#[test]
+fn eval_reports_mean_and_std_and_renders_a_gif() {
+    let run = temp_dir("eval");
+    let o = rlbook(&[
+        "train",
+        "reinforce",
+        "--iters",
+        "3",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let gif = run.join("episode.gif");
+    let o = rlbook(&[
+        "eval",
+        run.to_str().unwrap(),
+        "--episodes",
+        "5",
+        "--seed",
+        "2",
+        "--render",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("reinforce on CartPole-v1: return") && text.contains("over 5 episodes"),
+        "{text}"
+    );
+    let bytes = std::fs::read(&gif).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    // Deterministic evaluation of the same checkpoint is repeatable.
+    let det = |seed: &str| {
+        stdout(&rlbook(&[
+            "eval",
+            run.to_str().unwrap(),
+            "--episodes",
+            "3",
+            "--deterministic",
+            "--seed",
+            seed,
+        ]))
+    };
+    assert_eq!(det("4"), det("4"));
+    let _ = std::fs::remove_dir_all(run);
+}
+
+#[test]
+fn plot_overlays_seeds_as_a_band() {
+    let base = temp_dir("plot");
+    let dirs: Vec<PathBuf> = (1..=2).map(|s| base.join(format!("seed{s}"))).collect();
+    for (s, d) in dirs.iter().enumerate() {
+        let seed = (s + 1).to_string();
+        let o = rlbook(&[
+            "train",
+            "reinforce",
+            "--iters",
+            "4",
+            "--seed",
+            &seed,
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        assert!(o.status.success());
+    }
+    let other = base.join("lr");
+    assert!(rlbook(&[
+        "train",
+        "reinforce",
+        "--iters",
+        "4",
+        "--lr",
+        "0.02",
+        "--out",
+        other.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let svg = base.join("plot.svg");
+    let o = rlbook(&[
+        "plot",
+        dirs[0].to_str().unwrap(),
+        dirs[1].to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--x",
+        "iteration",
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("(n=2)"), "the two seeds form one curve");
+    assert!(
+        text.contains("learning_rate=0.02"),
+        "curves that share a label are told apart"
+    );
+    assert!(text.contains("<polygon"));
+    let _ = std::fs::remove_dir_all(base);
+}

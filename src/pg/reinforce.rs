@@ -195,10 +195,18 @@ pub struct Reinforce {
 }
 
 impl Reinforce {
-    /// A fresh run: the policy initialised and the streams seeded from `config.seed`.
+    /// A fresh run on `config.env`: the policy initialised and the streams seeded from
+    /// `config.seed`.
     pub fn new(config: &ReinforceConfig) -> Result<Self> {
         config.validate()?;
-        let env = env::make(&config.env)?;
+        Self::with_env(config, env::make(&config.env)?)
+    }
+
+    /// A fresh run on an env of your own (`config.env` is then only a label). Such a run can be
+    /// saved, but [`Reinforce::resume`] rebuilds the env by name, so it resumes only for
+    /// registered envs.
+    pub fn with_env(config: &ReinforceConfig, env: Box<dyn Env>) -> Result<Self> {
+        config.validate()?;
         let mut init_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
         let policy = MlpPolicy::for_spaces(
             &env.observation_space(),
@@ -222,7 +230,11 @@ impl Reinforce {
             wall_s: 0.0,
             logs: Vec::new(),
         };
-        Self::from_state(state)
+        Ok(Reinforce {
+            state,
+            env,
+            session_start: Instant::now(),
+        })
     }
 
     /// Continues a run from its saved state.
@@ -294,13 +306,16 @@ impl Reinforce {
             iteration,
         };
 
-        // 1. Sample N trajectories τ_i ~ π_θ.
+        // 1. Sample N trajectories τ_i ~ π_θ. (The streams advance on copies, committed only if
+        //    the whole update succeeds, so a failed update leaves the run as it was.)
+        let mut episode_seeds = s.episode_seeds.clone();
+        let mut action_rng = s.action_rng.clone();
         let batch = collect_episodes(
             self.env.as_mut(),
             &s.policy,
             s.config.episodes_per_batch,
-            &mut s.episode_seeds,
-            &mut s.action_rng,
+            &mut episode_seeds,
+            &mut action_rng,
         )?;
         if let Some(quantity) = first_non_finite(&batch) {
             return Err(non_finite(quantity));
@@ -326,6 +341,8 @@ impl Reinforce {
         let entropy = mean_entropy(&s.policy, &batch);
         s.policy.set_params(&theta)?;
         s.optimizer = optimizer;
+        s.episode_seeds = episode_seeds;
+        s.action_rng = action_rng;
 
         s.env_steps += batch.n_steps();
         s.iteration += 1;
