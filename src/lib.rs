@@ -31,5 +31,6 @@ pub mod render;
 pub mod replay;
 pub mod rollout;
 pub mod runlog;
+pub mod value;
 
 pub use error::{Error, Result};

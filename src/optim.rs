@@ -112,3 +112,55 @@ pub fn linear_anneal(lr0: f64, iteration: usize, total: usize) -> f64 {
     }
     lr0 * (1.0 - iteration.min(total) as f64 / total as f64)
 }
+
+/// Which first-order method an algorithm uses, by name in a configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// [`Sgd`].
+    Sgd,
+    /// [`Adam`].
+    Adam,
+}
+
+impl OptimizerKind {
+    /// Parses `sgd` or `adam`.
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "sgd" => Ok(OptimizerKind::Sgd),
+            "adam" => Ok(OptimizerKind::Adam),
+            other => Err(crate::error::Error::invalid(
+                "optimizer",
+                other,
+                "must be one of sgd, adam",
+            )),
+        }
+    }
+}
+
+/// An optimizer chosen at run time; [`Optimizer::step`] dispatches to it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Optimizer {
+    /// Plain gradient descent.
+    Sgd(Sgd),
+    /// Adam.
+    Adam(Adam),
+}
+
+impl Optimizer {
+    /// A fresh optimizer of `kind` for `n` parameters (`eps` is Adam's ε).
+    pub fn new(kind: OptimizerKind, n: usize, lr: f64, eps: f64) -> Result<Self> {
+        Ok(match kind {
+            OptimizerKind::Sgd => Optimizer::Sgd(Sgd::new(lr)?),
+            OptimizerKind::Adam => Optimizer::Adam(Adam::new(n, lr, eps)?),
+        })
+    }
+
+    /// One descent step on `params` along `−grad`.
+    pub fn step(&mut self, params: &mut DVector<f64>, grad: &DVector<f64>) {
+        match self {
+            Optimizer::Sgd(o) => o.step(params, grad),
+            Optimizer::Adam(o) => o.step(params, grad),
+        }
+    }
+}

@@ -25,6 +25,7 @@ impl MetricsRow for crate::pg::reinforce::IterationLog {
             "grad_norm",
             "entropy",
             "loss",
+            "value_mse",
             "wall_s",
         ]
     }
@@ -37,6 +38,7 @@ impl MetricsRow for crate::pg::reinforce::IterationLog {
             self.grad_norm,
             self.entropy,
             self.loss,
+            self.value_mse.unwrap_or(f64::NAN),
             self.wall_s,
         ]
     }

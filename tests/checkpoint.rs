@@ -41,17 +41,34 @@ fn config(env: &str) -> ReinforceConfig {
     }
 }
 
+/// The same with a learned value baseline, whose network and optimizer are checkpointed too.
+fn config_with_baseline(env: &str) -> ReinforceConfig {
+    ReinforceConfig {
+        estimator: rlbook::pg::estimators::Estimator::ValueBaseline,
+        ..config(env)
+    }
+}
+
 #[test]
 fn resumed_run_is_bitwise_the_uninterrupted_run() {
-    for env in ["cartpole", "pendulum", "acrobot"] {
-        let mut straight = Reinforce::new(&config(env)).unwrap();
+    let configs = ["cartpole", "pendulum", "acrobot"]
+        .iter()
+        .map(|e| config(e))
+        .chain([
+            config_with_baseline("cartpole"),
+            config_with_baseline("pendulum"),
+        ]);
+    for cfg in configs {
+        let env = cfg.env.clone();
+        let env = env.as_str();
+        let mut straight = Reinforce::new(&cfg).unwrap();
         while !straight.is_done() {
             straight.update().unwrap();
         }
 
-        let dir = temp_dir(env);
+        let dir = temp_dir(&format!("{env}-{}", cfg.estimator.name()));
         let path = dir.join("checkpoint.json");
-        let mut first = Reinforce::new(&config(env)).unwrap();
+        let mut first = Reinforce::new(&cfg).unwrap();
         for _ in 0..5 {
             first.update().unwrap();
         }
@@ -76,7 +93,8 @@ fn resumed_run_is_bitwise_the_uninterrupted_run() {
             log_bits(&resumed.state.logs),
             "{env}"
         );
-        assert_eq!(straight.state.optimizer, resumed.state.optimizer);
+        assert!(straight.state.optimizer == resumed.state.optimizer);
+        assert!(straight.state.value == resumed.state.value);
         let _ = std::fs::remove_dir_all(dir);
     }
 }

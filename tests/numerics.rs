@@ -47,10 +47,17 @@ fn random_matrix(r: usize, c: usize, rng: &mut Xoshiro256PlusPlus) -> DMatrix<f6
 }
 
 fn nets(rng: &mut Xoshiro256PlusPlus) -> Vec<Mlp> {
-    [Activation::Tanh, Activation::Relu, Activation::Identity]
+    let mut nets: Vec<Mlp> = [Activation::Tanh, Activation::Relu, Activation::Identity]
         .iter()
         .map(|&act| Mlp::new(&[3, 5, 4, 2], act, Activation::Tanh, 1.0, rng).unwrap())
-        .collect()
+        .collect();
+    // A bias-free linear map, with weights moved off zero.
+    let mut linear = Mlp::linear(3, 2).unwrap();
+    let theta = DVector::from_fn(linear.n_params(), |_, _| rng.random_range(-1.0..1.0));
+    linear.set_params(&theta).unwrap();
+    assert_eq!(linear.n_params(), 6);
+    nets.push(linear);
+    nets
 }
 
 #[test]

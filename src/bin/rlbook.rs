@@ -15,6 +15,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::checkpoint;
 use rlbook::env::{self, ENV_NAMES};
 use rlbook::error::{check_at_least, Error, Result};
+use rlbook::optim::OptimizerKind;
+use rlbook::pg::estimators::Estimator;
 use rlbook::pg::reinforce::{Reinforce, ReinforceConfig};
 use rlbook::rollout::evaluate;
 use rlbook::runlog::{plot_runs, write_run, RunLog};
@@ -128,6 +130,19 @@ struct TrainArgs {
     /// Episodes per update (REINFORCE's N).
     #[arg(long)]
     episodes: Option<usize>,
+    /// REINFORCE's weighting: total (whole return), rtg (reward-to-go), baseline (reward-to-go
+    /// minus a learned V), or mean-baseline, optimal-baseline, rtg-time-baseline.
+    #[arg(long)]
+    estimator: Option<String>,
+    /// The optimizer: adam or sgd.
+    #[arg(long)]
+    optimizer: Option<String>,
+    /// The value baseline's learning rate.
+    #[arg(long, allow_hyphen_values = true)]
+    value_lr: Option<f64>,
+    /// Regression steps on the value baseline per update.
+    #[arg(long)]
+    value_iters: Option<usize>,
     /// Learning rate.
     #[arg(long, allow_hyphen_values = true)]
     lr: Option<f64>,
@@ -149,6 +164,10 @@ impl TrainArgs {
             ("--lr", self.lr.is_some()),
             ("--gamma", self.gamma.is_some()),
             ("--hidden", self.hidden.is_some()),
+            ("--estimator", self.estimator.is_some()),
+            ("--optimizer", self.optimizer.is_some()),
+            ("--value-lr", self.value_lr.is_some()),
+            ("--value-iters", self.value_iters.is_some()),
         ]
         .into_iter()
         .filter_map(|(name, given)| given.then_some(name))
@@ -283,6 +302,16 @@ fn train(args: TrainArgs) -> Result<()> {
                         learning_rate: args.lr.unwrap_or(defaults.learning_rate),
                         gamma: args.gamma.unwrap_or(defaults.gamma),
                         hidden: args.hidden.clone().unwrap_or(defaults.hidden.clone()),
+                        estimator: match &args.estimator {
+                            Some(name) => Estimator::parse(name)?,
+                            None => defaults.estimator,
+                        },
+                        optimizer: match &args.optimizer {
+                            Some(name) => OptimizerKind::parse(name)?,
+                            None => defaults.optimizer,
+                        },
+                        value_learning_rate: args.value_lr.unwrap_or(defaults.value_learning_rate),
+                        value_iterations: args.value_iters.unwrap_or(defaults.value_iterations),
                         ..defaults
                     };
                     let out = args

@@ -59,7 +59,8 @@ impl Activation {
 pub struct Dense {
     /// Weights, `out × in`.
     pub w: DMatrix<f64>,
-    /// Bias, length `out`.
+    /// Bias, length `out` — or empty for a layer without bias (`z = W x`), as a linear
+    /// function of features needs.
     pub b: DVector<f64>,
     /// Nonlinearity after the affine map.
     pub activation: Activation,
@@ -172,10 +173,26 @@ impl Mlp {
 
     fn affine(layer: &Dense, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut z = &layer.w * x;
-        for mut col in z.column_iter_mut() {
-            col += &layer.b;
+        if !layer.b.is_empty() {
+            for mut col in z.column_iter_mut() {
+                col += &layer.b;
+            }
         }
         z
+    }
+
+    /// A linear map `y = W x` without bias or nonlinearity, with `W = 0`: the linear-softmax
+    /// policies and linear value functions of the textbook examples (`h(s, a) = θᵀ x(s, a)`).
+    pub fn linear(in_dim: usize, out_dim: usize) -> Result<Self> {
+        crate::error::check_at_least("in_dim", in_dim, 1)?;
+        crate::error::check_at_least("out_dim", out_dim, 1)?;
+        Ok(Mlp {
+            layers: vec![Dense {
+                w: DMatrix::zeros(out_dim, in_dim),
+                b: DVector::zeros(0),
+                activation: Activation::Identity,
+            }],
+        })
     }
 
     /// `Y = f(X)` for a batch `X` (`in_dim × batch`).
@@ -235,10 +252,12 @@ impl Mlp {
                 upstream[(i, j)] * act.derivative(z[(i, j)], a[(i, j)])
             });
             let dw = &dz * cache.inputs[l].transpose();
-            let db = dz.column_sum();
             let o = offsets[l];
             grad.rows_mut(o, dw.len()).copy_from_slice(dw.as_slice());
-            grad.rows_mut(o + dw.len(), db.len()).copy_from(&db);
+            if !layer.b.is_empty() {
+                grad.rows_mut(o + dw.len(), layer.b.len())
+                    .copy_from(&dz.column_sum());
+            }
             upstream = layer.w.transpose() * dz;
         }
         (grad, upstream)
@@ -256,8 +275,10 @@ impl Mlp {
             let (dw, db) = self.split_layer(v, offsets[l], l);
             let z = Self::affine(layer, &a);
             let mut dz = &dw * &a + &layer.w * &da;
-            for mut col in dz.column_iter_mut() {
-                col += &db;
+            if !db.is_empty() {
+                for mut col in dz.column_iter_mut() {
+                    col += &db;
+                }
             }
             let act = layer.activation;
             let next = z.map(|v| act.apply(v));
@@ -289,8 +310,9 @@ impl Mlp {
     ) -> (DMatrix<f64>, DVector<f64>) {
         let (rows, cols) = self.layers[l].w.shape();
         let w = DMatrix::from_column_slice(rows, cols, &v.as_slice()[offset..offset + rows * cols]);
+        let nb = self.layers[l].b.len();
         let b = DVector::from_column_slice(
-            &v.as_slice()[offset + rows * cols..offset + rows * cols + rows],
+            &v.as_slice()[offset + rows * cols..offset + rows * cols + nb],
         );
         (w, b)
     }

@@ -5,4 +5,5 @@
 //! Reward-to-go and baselines, the natural policy gradient, TRPO, GAE and PPO follow in later
 //! chapters.
 
+pub mod estimators;
 pub mod reinforce;

@@ -29,9 +29,13 @@ use crate::checkpoint;
 use crate::env::{self, Env};
 use crate::error::{check_at_least, check_in_range, check_positive, Error, Result};
 use crate::nn::Activation;
-use crate::optim::Adam;
+use crate::optim::{Optimizer, OptimizerKind};
+use crate::pg::estimators::{
+    batch_weights, gradient_from_weights, reward_to_go, total_return_weights, Estimator,
+};
 use crate::policy::MlpPolicy;
 use crate::rollout::{collect_episodes, first_non_finite, EpisodeBatch};
+use crate::value::ValueFunction;
 
 /// REINFORCE's settings. [`ReinforceConfig::default`] solves CartPole-v1.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -46,7 +50,12 @@ pub struct ReinforceConfig {
     pub max_env_steps: Option<usize>,
     /// Trajectories `N` per update.
     pub episodes_per_batch: usize,
-    /// Adam's step size `α`.
+    /// The weight of each score: the whole return (chapter 1) or a variance-reduced one
+    /// (chapter 2).
+    pub estimator: Estimator,
+    /// The policy's optimizer.
+    pub optimizer: OptimizerKind,
+    /// The policy's step size `α`.
     pub learning_rate: f64,
     /// Adam's `ε`.
     pub adam_eps: f64,
@@ -54,6 +63,12 @@ pub struct ReinforceConfig {
     pub gamma: f64,
     /// Hidden-layer widths of the policy MLP.
     pub hidden: Vec<usize>,
+    /// Hidden-layer widths of the value baseline `V_φ` (empty: linear, `V(s) = wᵀs`).
+    pub value_hidden: Vec<usize>,
+    /// The value baseline's step size.
+    pub value_learning_rate: f64,
+    /// Regression steps on `V_φ` after each update (its optimizer is the policy's kind).
+    pub value_iterations: usize,
 }
 
 // ANCHOR: config_default
@@ -65,10 +80,15 @@ impl Default for ReinforceConfig {
             iterations: 60,
             max_env_steps: None,
             episodes_per_batch: 20,
+            estimator: Estimator::TotalReturn,
+            optimizer: OptimizerKind::Adam,
             learning_rate: 0.01,
             adam_eps: 1e-8,
             gamma: 1.0,
             hidden: vec![32],
+            value_hidden: vec![32],
+            value_learning_rate: 0.01,
+            value_iterations: 5,
         }
     }
 }
@@ -85,12 +105,21 @@ impl ReinforceConfig {
         check_positive("learning_rate", self.learning_rate)?;
         check_positive("adam_eps", self.adam_eps)?;
         check_in_range("gamma", self.gamma, 0.0, 1.0)?;
-        if let Some(i) = self.hidden.iter().position(|&h| h == 0) {
-            return Err(Error::invalid(
-                format!("hidden[{i}]"),
-                0,
-                "must be at least 1",
-            ));
+        for (name, widths) in [
+            ("hidden", &self.hidden),
+            ("value_hidden", &self.value_hidden),
+        ] {
+            if let Some(i) = widths.iter().position(|&h| h == 0) {
+                return Err(Error::invalid(
+                    format!("{name}[{i}]"),
+                    0,
+                    "must be at least 1",
+                ));
+            }
+        }
+        if self.estimator.needs_value() {
+            check_positive("value_learning_rate", self.value_learning_rate)?;
+            check_at_least("value_iterations", self.value_iterations, 1)?;
         }
         Ok(())
     }
@@ -111,8 +140,11 @@ pub struct IterationLog {
     pub grad_norm: f64,
     /// Mean policy entropy over the batch's states.
     pub entropy: f64,
-    /// The surrogate loss `−(1/N) Σ_i Σ_t log π_θ(a_t|s_t) R(τ_i)` whose gradient is `−ĝ`.
+    /// The surrogate loss `−(1/N) Σ_i Σ_t w_{i,t} log π_θ(a_t|s_t)` whose gradient is `−ĝ`.
     pub loss: f64,
+    /// Mean squared error of the value baseline on this batch before it was refitted (`None`
+    /// without a value baseline).
+    pub value_mse: Option<f64>,
     /// Seconds since training started.
     pub wall_s: f64,
 }
@@ -132,16 +164,7 @@ pub struct ReinforceRun {
 /// The vanilla REINFORCE estimate `ĝ = (1/N) Σ_i Σ_t ∇_θ log π_θ(a_{i,t}|s_{i,t}) · R(τ_i)`:
 /// every step of trajectory `i` is weighted by that trajectory's whole return.
 pub fn reinforce_gradient(policy: &MlpPolicy, batch: &EpisodeBatch, gamma: f64) -> DVector<f64> {
-    let n = batch.n_episodes() as f64;
-    let weights: Vec<f64> = batch
-        .trajectories
-        .iter()
-        .flat_map(|traj| {
-            let ret = traj.discounted_return(gamma);
-            std::iter::repeat_n(ret / n, traj.len())
-        })
-        .collect();
-    policy.grad_weighted_log_prob(&batch.obs_matrix(), &batch.actions(), &weights)
+    gradient_from_weights(policy, batch, &total_return_weights(batch, gamma))
 }
 // ANCHOR_END: reinforce_gradient
 
@@ -151,16 +174,11 @@ pub fn mean_entropy(policy: &MlpPolicy, batch: &EpisodeBatch) -> f64 {
     dists.iter().map(|d| d.entropy()).sum::<f64>() / dists.len().max(1) as f64
 }
 
-/// The surrogate loss `−(1/N) Σ_i Σ_t log π_θ(a_t|s_t) R(τ_i)` at the policy that sampled the
-/// batch (its log-probabilities were recorded while acting).
-pub fn surrogate_loss(batch: &EpisodeBatch, gamma: f64) -> f64 {
-    let n = batch.n_episodes() as f64;
-    -batch
-        .trajectories
-        .iter()
-        .map(|t| t.log_probs.iter().sum::<f64>() * t.discounted_return(gamma))
-        .sum::<f64>()
-        / n
+/// The surrogate loss `−(1/N) Σ_i Σ_t w_{i,t} log π_θ(a_t|s_t)` at the policy that sampled the
+/// batch (its log-probabilities were recorded while acting); its gradient is `−ĝ`.
+pub fn surrogate_loss(batch: &EpisodeBatch, weights: &[f64]) -> f64 {
+    let log_probs = batch.trajectories.iter().flat_map(|t| t.log_probs.iter());
+    -log_probs.zip(weights).map(|(lp, w)| lp * w).sum::<f64>() / batch.n_episodes() as f64
 }
 
 /// Everything a REINFORCE run carries from one update to the next — what a checkpoint holds.
@@ -170,8 +188,10 @@ pub struct ReinforceState {
     pub config: ReinforceConfig,
     /// The current policy π_θ.
     pub policy: MlpPolicy,
-    /// Adam's moments and step count.
-    pub optimizer: Adam,
+    /// The policy optimizer's state (Adam's moments and step count).
+    pub optimizer: Optimizer,
+    /// The learned baseline `V_φ` and its optimizer, for [`Estimator::ValueBaseline`].
+    pub value: Option<ValueFunction>,
     /// The stream that samples actions.
     pub action_rng: Xoshiro256PlusPlus,
     /// The stream that draws each episode's reset seed.
@@ -215,7 +235,23 @@ impl Reinforce {
             Activation::Tanh,
             &mut init_rng,
         )?;
-        let optimizer = Adam::new(policy.n_params(), config.learning_rate, config.adam_eps)?;
+        let optimizer = Optimizer::new(
+            config.optimizer,
+            policy.n_params(),
+            config.learning_rate,
+            config.adam_eps,
+        )?;
+        let value = if config.estimator.needs_value() {
+            Some(ValueFunction::new(
+                env.observation_space().dim(),
+                &config.value_hidden,
+                config.optimizer,
+                config.value_learning_rate,
+                &mut init_rng,
+            )?)
+        } else {
+            None
+        };
         // Independent streams from one seed: actions, and the reset seed of each episode.
         let action_rng = init_rng.clone();
         init_rng.long_jump();
@@ -223,6 +259,7 @@ impl Reinforce {
             config: config.clone(),
             policy,
             optimizer,
+            value,
             action_rng,
             episode_seeds: init_rng,
             iteration: 0,
@@ -321,9 +358,17 @@ impl Reinforce {
             return Err(non_finite(quantity));
         }
 
-        // 2. Estimate ∇J(θ) by the log-derivative trick.
-        let grad = reinforce_gradient(&s.policy, &batch, s.config.gamma);
-        let loss = surrogate_loss(&batch, s.config.gamma);
+        // 2. Weight every step (the whole return in chapter 1; reward-to-go or a baseline in
+        //    chapter 2) and estimate ∇J(θ) = (1/N) Σ_i Σ_t w_{i,t} ∇log π_θ(a_t|s_t).
+        let weights = batch_weights(
+            s.config.estimator,
+            &s.policy,
+            &batch,
+            s.config.gamma,
+            s.value.as_ref(),
+        )?;
+        let grad = gradient_from_weights(&s.policy, &batch, &weights);
+        let loss = surrogate_loss(&batch, &weights);
         if !loss.is_finite() {
             return Err(non_finite("loss"));
         }
@@ -331,19 +376,36 @@ impl Reinforce {
             return Err(non_finite("policy gradient"));
         }
 
-        // 3. Ascend: θ ← θ + α ĝ (Adam minimizes, so it is handed −ĝ).
+        // 3. Ascend: θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
         let mut theta = s.policy.params();
         let mut optimizer = s.optimizer.clone();
         optimizer.step(&mut theta, &(-&grad));
         if theta.iter().any(|p| !p.is_finite()) {
             return Err(non_finite("parameter"));
         }
+
+        // 4. Refit the baseline on this batch's rewards-to-go, after it was used: the weights
+        //    above come from V_φ fitted on earlier batches only, which keeps ĝ unbiased.
+        let mut value = s.value.clone();
+        let mut value_mse = None;
+        if let Some(v) = value.as_mut() {
+            let targets: Vec<f64> = batch
+                .trajectories
+                .iter()
+                .flat_map(|t| reward_to_go(&t.rewards, s.config.gamma))
+                .collect();
+            value_mse = Some(v.fit(&batch.obs_matrix(), &targets, s.config.value_iterations)?);
+            if v.params().iter().any(|p| !p.is_finite()) {
+                return Err(non_finite("value parameter"));
+            }
+        }
+
         let entropy = mean_entropy(&s.policy, &batch);
         s.policy.set_params(&theta)?;
         s.optimizer = optimizer;
+        s.value = value;
         s.episode_seeds = episode_seeds;
         s.action_rng = action_rng;
-
         s.env_steps += batch.n_steps();
         s.iteration += 1;
         let returns = batch.episode_returns();
@@ -355,6 +417,7 @@ impl Reinforce {
             grad_norm: grad.norm(),
             entropy,
             loss,
+            value_mse,
             wall_s: s.wall_s + self.session_start.elapsed().as_secs_f64(),
         };
         s.logs.push(log);
