@@ -15,8 +15,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::env::tabular::FiniteMdp;
+use crate::env::tabular::{Featurized, FiniteMdp};
 use crate::error::{Error, Result};
+use crate::policy::{ActionDist, MlpPolicy};
 
 /// Tolerance for a policy row to sum to 1.
 const ROW_TOL: f64 = 1e-9;
@@ -314,6 +315,93 @@ pub fn discounted_visitation(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<DVect
 pub fn expected_return(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<f64> {
     let v = policy_evaluation(mdp, pi)?;
     Ok(mdp.initial().iter().zip(v.iter()).map(|(p, x)| p * x).sum())
+}
+
+/// The expected number of (discounted) visits of each state from the initial distribution,
+///
+/// ```text
+/// η_π(s) = Σ_t γᵗ Pr(s_t = s) = [ν (I − γ P_π)⁻¹](s)   over non-terminal states, 0 at terminals,
+/// ```
+///
+/// the unnormalized discounted state distribution of the policy gradient theorem (for `γ < 1`,
+/// `η = d_π / (1 − γ)`). Terminal states are left out of the chain, which makes the episodic case
+/// `γ = 1` well posed when every state reaches a terminal state.
+pub fn state_visitation(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<DVector<f64>> {
+    let (p_pi, _) = policy_matrix_and_reward(mdp, pi)?;
+    if mdp.gamma() >= 1.0 {
+        check_reaches_terminal(mdp, &p_pi)?;
+    }
+    let live: Vec<usize> = (0..mdp.n_states())
+        .filter(|&s| !mdp.is_terminal(s))
+        .collect();
+    let k = live.len();
+    let sub = DMatrix::from_fn(k, k, |i, j| p_pi[(live[i], live[j])]);
+    let a = (DMatrix::identity(k, k) - mdp.gamma() * sub).transpose();
+    let nu = DVector::from_fn(k, |i, _| mdp.initial()[live[i]]);
+    let eta_live = solve(a, &nu, "state visitation")?;
+    let mut eta = DVector::zeros(mdp.n_states());
+    for (i, &s) in live.iter().enumerate() {
+        eta[s] = eta_live[i];
+    }
+    Ok(eta)
+}
+
+/// The policy gradient theorem for softmax logits: with `π(·|s) = softmax(z_s)`,
+///
+/// ```text
+/// ∂J/∂z_{s,a} = η_π(s) π(a|s) A_π(s,a),   A_π = Q_π − V_π,
+/// ```
+///
+/// returned as an `N × A` matrix (zero rows at terminal states).
+pub fn logit_gradient(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let v = policy_evaluation(mdp, pi)?;
+    let q = q_from_v(mdp, &v)?;
+    let eta = state_visitation(mdp, pi)?;
+    Ok(DMatrix::from_fn(mdp.n_states(), mdp.n_actions(), |s, a| {
+        eta[s] * pi[(s, a)] * (q[(s, a)] - v[s])
+    }))
+}
+
+/// The policy table `π(a|s)` of a categorical policy on a featurized finite MDP: row `s` is
+/// `π(·|φ(s))`.
+pub fn policy_table(policy: &MlpPolicy, env: &Featurized) -> Result<DMatrix<f64>> {
+    let phi = env.features().transpose();
+    let dists = policy.dists(&phi);
+    let n_actions = env.mdp().n_actions();
+    let mut pi = DMatrix::zeros(env.mdp().n_states(), n_actions);
+    for (s, d) in dists.iter().enumerate() {
+        match d {
+            ActionDist::Categorical(c) if c.n() == n_actions => {
+                pi.row_mut(s).copy_from_slice(&c.probs);
+            }
+            _ => {
+                return Err(Error::invalid(
+                    "policy",
+                    "not a categorical policy over the MDP's actions",
+                    format!("must output {n_actions} logits"),
+                ))
+            }
+        }
+    }
+    Ok(pi)
+}
+
+/// The exact objective and gradient of a categorical [`MlpPolicy`] on a featurized finite MDP:
+/// `J(θ) = Σ_s ν(s) V_π(s)` and
+///
+/// ```text
+/// ∇_θ J = Σ_s Σ_a (∂J/∂z_{s,a}) ∇_θ z_{s,a}(θ),   z_s = network(φ(s)),
+/// ```
+///
+/// the chain rule through the network — one backward pass with the upstream gradient
+/// [`logit_gradient`] (the same mechanism the sampled estimators use).
+pub fn policy_gradient_exact(policy: &MlpPolicy, env: &Featurized) -> Result<(f64, DVector<f64>)> {
+    let pi = policy_table(policy, env)?;
+    let j = expected_return(env.mdp(), &pi)?;
+    let dz = logit_gradient(env.mdp(), &pi)?;
+    let phi = env.features().transpose();
+    let grad = policy.backprop_dist_grads(&phi, |s, _| dz.row(s).iter().copied().collect());
+    Ok((j, grad))
 }
 
 /// Errors unless every state reaches a terminal state with positive probability under `P_π`

@@ -42,6 +42,41 @@ impl Curve {
         Ok(Curve { label, x, runs })
     }
 
+    /// A curve from runs measured at *different* x positions (e.g. environment steps, which
+    /// differ between seeds): each run is linearly interpolated onto `points` shared positions
+    /// spanning the range every run covers.
+    pub fn resampled(
+        label: impl Into<String>,
+        runs: &[(Vec<f64>, Vec<f64>)],
+        points: usize,
+    ) -> Result<Self> {
+        let label = label.into();
+        if runs.is_empty() || runs.iter().any(|(x, y)| x.is_empty() || x.len() != y.len()) {
+            return Err(Error::invalid(
+                format!("curve '{label}' runs"),
+                runs.len(),
+                "need at least one run, each with as many y as x values",
+            ));
+        }
+        let start = runs
+            .iter()
+            .map(|(x, _)| x[0])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let end = runs
+            .iter()
+            .map(|(x, _)| x[x.len() - 1])
+            .fold(f64::INFINITY, f64::min);
+        let n = points.max(2);
+        let grid: Vec<f64> = (0..n)
+            .map(|i| start + (end - start) * i as f64 / (n - 1) as f64)
+            .collect();
+        let ys = runs
+            .iter()
+            .map(|(xs, ys)| grid.iter().map(|&g| interpolate(xs, ys, g)).collect())
+            .collect();
+        Curve::new(label, grid, ys)
+    }
+
     /// Mean over runs at each x.
     pub fn mean(&self) -> Vec<f64> {
         let n = self.runs.len() as f64;
@@ -202,4 +237,91 @@ fn min_max(values: impl Iterator<Item = f64>) -> (f64, f64) {
     } else {
         (0.0, 1.0)
     }
+}
+
+/// Linear interpolation of the points `(xs, ys)` (xs increasing) at `x`, holding the end values
+/// outside the range.
+pub fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    match xs.iter().position(|&v| v >= x) {
+        None => *ys.last().unwrap_or(&f64::NAN),
+        Some(0) => ys[0],
+        Some(j) => {
+            let t = (x - xs[j - 1]) / (xs[j] - xs[j - 1]);
+            ys[j - 1] + t * (ys[j] - ys[j - 1])
+        }
+    }
+}
+
+/// Overlaid histograms (outlines, shared bins) of several samples, e.g. the sampling
+/// distribution of a gradient estimate under different estimators.
+pub fn histograms(
+    title: &str,
+    x_label: &str,
+    samples: &[(String, Vec<f64>)],
+    bins: usize,
+) -> Result<Figure> {
+    let all = samples
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .filter(|v| v.is_finite());
+    let (lo, hi) = min_max(all);
+    let bins = bins.max(1);
+    let width = ((hi - lo) / bins as f64).max(1e-12);
+    let counts: Vec<Vec<f64>> = samples
+        .iter()
+        .map(|(_, v)| {
+            let mut c = vec![0.0; bins];
+            for x in v.iter().filter(|x| x.is_finite()) {
+                let b = (((x - lo) / width) as usize).min(bins - 1);
+                c[b] += 1.0 / v.len() as f64 / width;
+            }
+            c
+        })
+        .collect();
+    let top = counts.iter().flatten().cloned().fold(0.0, f64::max) * 1.05;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(lo..hi.max(lo + 1e-9), 0.0..top.max(1e-9))
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("density")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(plot_err)?;
+        for (k, ((label, _), c)) in samples.iter().zip(&counts).enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let mut outline = vec![(lo, 0.0)];
+            for (b, h) in c.iter().enumerate() {
+                let x0 = lo + b as f64 * width;
+                outline.push((x0, *h));
+                outline.push((x0 + width, *h));
+            }
+            outline.push((lo + bins as f64 * width, 0.0));
+            chart
+                .draw_series(LineSeries::new(outline, color.stroke_width(2)))
+                .map_err(plot_err)?
+                .label(label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(Figure { svg })
 }

@@ -106,6 +106,19 @@ pub enum PolicyHead {
     },
 }
 
+impl PolicyHead {
+    /// True if both heads parameterize the same kind and size of distribution.
+    pub fn same_kind(&self, other: &PolicyHead) -> bool {
+        match (self, other) {
+            (PolicyHead::Categorical { n }, PolicyHead::Categorical { n: m }) => n == m,
+            (PolicyHead::Gaussian { log_std: a }, PolicyHead::Gaussian { log_std: b }) => {
+                a.len() == b.len()
+            }
+            _ => false,
+        }
+    }
+}
+
 /// An MLP policy for a discrete or a continuous action space.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MlpPolicy {
@@ -128,6 +141,16 @@ impl MlpPolicy {
         let sizes = layer_sizes(obs_dim, hidden, n_actions);
         Ok(MlpPolicy {
             net: Mlp::new(&sizes, activation, Activation::Identity, 0.01, rng)?,
+            head: PolicyHead::Categorical { n: n_actions },
+        })
+    }
+
+    /// The linear-softmax policy `π(a|s) ∝ exp(θ_aᵀ φ(s))` (no bias, θ = 0: uniform), the
+    /// textbook's `h(s, a, θ) = θᵀ x(s, a)` with one weight vector per action. On one-hot
+    /// features it is the tabular softmax policy.
+    pub fn linear_softmax(feature_dim: usize, n_actions: usize) -> Result<Self> {
+        Ok(MlpPolicy {
+            net: Mlp::linear(feature_dim, n_actions)?,
             head: PolicyHead::Categorical { n: n_actions },
         })
     }

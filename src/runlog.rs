@@ -171,19 +171,6 @@ impl RunLog {
     }
 }
 
-/// Linear interpolation of the points `(xs, ys)` (xs increasing) at `x`, holding the end values
-/// outside the range.
-fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    match xs.iter().position(|&v| v >= x) {
-        None => *ys.last().unwrap_or(&f64::NAN),
-        Some(0) => ys[0],
-        Some(j) => {
-            let t = (x - xs[j - 1]) / (xs[j] - xs[j - 1]);
-            ys[j - 1] + t * (ys[j] - ys[j - 1])
-        }
-    }
-}
-
 /// Overlays runs: runs whose configurations differ only in the seed become one curve (mean ± std
 /// band); `x` is a column such as `iteration` or `env_steps` (runs are interpolated onto a shared
 /// grid of 100 points when their x positions differ), `metric` a column such as `mean_return`.
@@ -206,36 +193,18 @@ pub fn plot_runs(runs: &[RunLog], x: &str, metric: &str) -> Result<Figure> {
                 .iter()
                 .map(|r| Ok((r.column(x)?, r.column(metric)?)))
                 .collect::<Result<_>>()?;
-            let same_x = series.windows(2).all(|w| w[0].0 == w[1].0);
-            let (grid, ys) = if same_x {
-                (
-                    series[0].0.clone(),
-                    series.iter().map(|s| s.1.clone()).collect(),
-                )
-            } else {
-                let end = series
-                    .iter()
-                    .map(|s| *s.0.last().unwrap_or(&0.0))
-                    .fold(f64::INFINITY, f64::min);
-                let start = series
-                    .iter()
-                    .map(|s| *s.0.first().unwrap_or(&0.0))
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let grid: Vec<f64> = (0..100)
-                    .map(|i| start + (end - start) * i as f64 / 99.0)
-                    .collect();
-                let ys = series
-                    .iter()
-                    .map(|(xs, ys)| grid.iter().map(|&g| interpolate(xs, ys, g)).collect())
-                    .collect();
-                (grid, ys)
-            };
             let env = members[0]
                 .config
                 .get("env")
                 .and_then(|e| e.as_str())
                 .unwrap_or("?");
-            Curve::new(format!("{} on {env}", members[0].algorithm), grid, ys)
+            let label = format!("{} on {env}", members[0].algorithm);
+            if series.windows(2).all(|w| w[0].0 == w[1].0) {
+                let x = series[0].0.clone();
+                Curve::new(label, x, series.into_iter().map(|s| s.1).collect())
+            } else {
+                Curve::resampled(label, &series, 100)
+            }
         })
         .collect::<Result<Vec<_>>>()?;
     let curves = disambiguate(curves, &groups);

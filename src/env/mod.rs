@@ -349,6 +349,7 @@ pub const ENV_NAMES: &[(&str, &str)] = &[
     ("cartpole", "CartPole-v1"),
     ("pendulum", "Pendulum-v1"),
     ("acrobot", "Acrobot-v1"),
+    ("short-corridor", "ShortCorridor"),
 ];
 
 /// Builds an env by short name or registry id, wrapped in [`TimeLimit`] with the registry's
@@ -366,6 +367,10 @@ pub fn make(name: &str) -> Result<Box<dyn Env>> {
         Some("cartpole") => limited(classic::CartPole::new()),
         Some("pendulum") => limited(classic::Pendulum::new()),
         Some("acrobot") => limited(classic::Acrobot::new()),
+        Some("short-corridor") => Ok(Box::new(TimeLimit::new(
+            tabular::short_corridor(),
+            tabular::SHORT_CORRIDOR_MAX_STEPS,
+        )?)),
         _ => {
             let names: Vec<&str> = ENV_NAMES.iter().map(|(s, _)| *s).collect();
             Err(Error::invalid(

@@ -235,6 +235,51 @@ impl Reinforce {
             Activation::Tanh,
             &mut init_rng,
         )?;
+        Self::assemble(config, env, policy, init_rng)
+    }
+
+    /// A fresh run of a policy of your own, e.g. [`MlpPolicy::linear_softmax`] with chosen initial
+    /// parameters (the streams are still seeded from `config.seed`).
+    pub fn with_policy(
+        config: &ReinforceConfig,
+        env: Box<dyn Env>,
+        policy: MlpPolicy,
+    ) -> Result<Self> {
+        config.validate()?;
+        let fits = policy.net.in_dim() == env.observation_space().dim()
+            && MlpPolicy::for_spaces(
+                &env.observation_space(),
+                &env.action_space(),
+                &[],
+                Activation::Tanh,
+                &mut Xoshiro256PlusPlus::seed_from_u64(0),
+            )?
+            .head
+            .same_kind(&policy.head);
+        if !fits {
+            return Err(Error::invalid(
+                "policy",
+                format!("{} inputs", policy.net.in_dim()),
+                format!(
+                    "must take the env's {}-dimensional observation and fit its action space",
+                    env.observation_space().dim()
+                ),
+            ));
+        }
+        Self::assemble(
+            config,
+            env,
+            policy,
+            Xoshiro256PlusPlus::seed_from_u64(config.seed),
+        )
+    }
+
+    fn assemble(
+        config: &ReinforceConfig,
+        env: Box<dyn Env>,
+        policy: MlpPolicy,
+        mut init_rng: Xoshiro256PlusPlus,
+    ) -> Result<Self> {
         let optimizer = Optimizer::new(
             config.optimizer,
             policy.n_params(),
