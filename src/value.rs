@@ -44,9 +44,10 @@ impl ValueFunction {
         self.net.forward(obs).row(0).iter().copied().collect()
     }
 
-    /// `iterations` full-batch steps on the regression loss `L(φ) = ½ Σ_i (V_φ(s_i) − G_i)²`,
-    /// whose gradient is `Σ_i (V_φ(s_i) − G_i) ∇_φ V_φ(s_i)`. Returns the mean squared error
-    /// before the first step.
+    /// `iterations` full-batch steps on the regression loss
+    /// `L(φ) = (1/2n) Σ_i (V_φ(s_i) − G_i)²`, whose gradient is
+    /// `(1/n) Σ_i (V_φ(s_i) − G_i) ∇_φ V_φ(s_i)`. Returns the mean squared error before the first
+    /// step.
     pub fn fit(&mut self, obs: &DMatrix<f64>, targets: &[f64], iterations: usize) -> Result<f64> {
         if targets.len() != obs.ncols() {
             return Err(Error::invalid(
@@ -59,11 +60,13 @@ impl ValueFunction {
         let mut phi = self.net.params();
         for k in 0..iterations {
             let cache = self.net.forward_cached(obs);
+            let n = targets.len().max(1) as f64;
             let residual =
                 DMatrix::from_fn(1, obs.ncols(), |_, j| cache.output[(0, j)] - targets[j]);
             if k == 0 {
-                first_mse = residual.norm_squared() / targets.len().max(1) as f64;
+                first_mse = residual.norm_squared() / n;
             }
+            let residual = residual / n;
             let (grad, _) = self.net.backward(&cache, &residual);
             self.optimizer.step(&mut phi, &grad);
             self.net.set_params(&phi)?;

@@ -255,7 +255,7 @@ fn run(command: Command) -> Result<()> {
         }
         Command::Figures { name, out, list } => {
             if list {
-                for (f, what) in rlbook::experiments::FIGURES {
+                for (f, what, _) in rlbook::experiments::FIGURES {
                     println!("{f:<24} {what}");
                 }
                 return Ok(());

@@ -3,24 +3,53 @@
 //! notebook cell and the CLI.
 
 pub mod ch01;
+pub mod ch02;
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use crate::pg::estimators::Estimator;
 
-/// The figures `rlbook figures` knows, with a one-line description.
-pub const FIGURES: &[(&str, &str)] = &[(
-    "reinforce_cartpole",
-    "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
-)];
+/// A figure generator: writes its files into the folder and returns their paths.
+type Generator = fn(&Path) -> Result<Vec<PathBuf>>;
+
+/// The figures `rlbook figures` knows: name, description, generator.
+pub const FIGURES: &[(&str, &str, Generator)] = &[
+    (
+        "reinforce_cartpole",
+        "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
+        reinforce_cartpole,
+    ),
+    (
+        "variance_finite_mdp",
+        "Ch. 2: bias and variance of every estimator against the exact gradient on a finite MDP (and with rewards shifted by 10)",
+        variance_finite_mdp,
+    ),
+    (
+        "variance_cartpole",
+        "Ch. 2: variance of every estimator on CartPole-v1 at a fixed policy",
+        variance_cartpole,
+    ),
+    (
+        "short_corridor",
+        "Ch. 2: Sutton & Barto's short corridor: the exact value curve, Figures 13.1 and 13.2 from 100 runs × 1000 episodes",
+        short_corridor,
+    ),
+    (
+        "cartpole_estimators",
+        "Ch. 2: total return vs reward-to-go vs learned baseline on CartPole-v1, 5 seeds, equal step budget",
+        cartpole_estimators,
+    ),
+];
 
 /// Regenerates one figure (or all, for `None`) into `out_dir`, returning the files written (an
 /// SVG per figure, and for some a markdown table of the numbers behind it, which the book
 /// includes rather than copies).
 pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> {
     if let Some(n) = name {
-        if !FIGURES.iter().any(|(f, _)| *f == n) {
-            let names: Vec<&str> = FIGURES.iter().map(|(f, _)| *f).collect();
+        if !FIGURES.iter().any(|(f, _, _)| *f == n) {
+            let names: Vec<&str> = FIGURES.iter().map(|(f, _, _)| *f).collect();
             return Err(Error::invalid(
                 "figure",
                 n,
@@ -29,19 +58,128 @@ pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> 
         }
     }
     let mut written = Vec::new();
-    for (figure, _) in FIGURES.iter().filter(|(f, _)| name.is_none_or(|n| n == *f)) {
-        let path = out_dir.join(format!("{figure}.svg"));
-        match *figure {
-            "reinforce_cartpole" => {
-                let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &ch01::figure_config())?;
-                exp.figure.save(&path)?;
-                let table = out_dir.join(format!("{figure}_seeds.md"));
-                crate::io::write_atomic(&table, ch01::seed_table(&exp).as_bytes())?;
-                written.push(table);
-            }
-            other => unreachable!("figure {other} is listed but has no generator"),
-        }
-        written.push(path);
+    for (_, _, generate) in FIGURES
+        .iter()
+        .filter(|(f, _, _)| name.is_none_or(|n| n == *f))
+    {
+        written.extend(generate(out_dir)?);
     }
     Ok(written)
+}
+
+fn save_text(out_dir: &Path, file: &str, text: &str) -> Result<PathBuf> {
+    let path = out_dir.join(file);
+    write_atomic(&path, text.as_bytes())?;
+    Ok(path)
+}
+
+fn save_figure(out_dir: &Path, file: &str, figure: &crate::plot::Figure) -> Result<PathBuf> {
+    let path = out_dir.join(file);
+    figure.save(&path)?;
+    Ok(path)
+}
+
+fn reinforce_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &ch01::figure_config())?;
+    Ok(vec![
+        save_figure(out, "reinforce_cartpole.svg", &exp.figure)?,
+        save_text(out, "reinforce_cartpole_seeds.md", &ch01::seed_table(&exp))?,
+    ])
+}
+
+fn variance_finite_mdp(out: &Path) -> Result<Vec<PathBuf>> {
+    let plain = ch02::measure_finite_mdp(0.0, 2000, 10)?;
+    let shifted = ch02::measure_finite_mdp(10.0, 2000, 10)?;
+    let summary = format!(
+        "Exact values at the fixed θ: J(θ) = {:.4}, ‖∇J(θ)‖ = {:.4} ({} parameters); 2000 batches of \
+         10 episodes.\n",
+        plain.exact_return,
+        plain.exact_gradient.norm(),
+        plain.exact_gradient.len()
+    );
+    Ok(vec![
+        save_figure(
+            out,
+            "variance_finite_mdp.svg",
+            &ch02::projection_figure(
+                "Sampling distribution of ĝ along ∇J (finite MDP)",
+                &plain.stats,
+            )?,
+        )?,
+        save_text(
+            out,
+            "variance_finite_mdp.md",
+            &format!(
+                "{summary}\n{}",
+                ch02::stats_table(&plain.stats, Some(&plain.exact_gradient))
+            ),
+        )?,
+        save_text(
+            out,
+            "variance_finite_mdp_shifted.md",
+            &ch02::stats_table(&shifted.stats, Some(&shifted.exact_gradient)),
+        )?,
+    ])
+}
+
+fn variance_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    let stats = ch02::measure_cartpole(0.0, 10, 500, 10)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "variance_cartpole.svg",
+            &ch02::projection_figure(
+                "Sampling distribution of ĝ along E[ĝ] (CartPole-v1)",
+                &stats,
+            )?,
+        )?,
+        save_text(
+            out,
+            "variance_cartpole.md",
+            &ch02::stats_table(&stats, None),
+        )?,
+    ])
+}
+
+fn short_corridor(out: &Path) -> Result<Vec<PathBuf>> {
+    let fig_13_1: Vec<_> = ch02::FIGURE_13_1
+        .iter()
+        .map(|l| Ok((*l, ch02::corridor_runs(*l, 100, 1000, 1)?)))
+        .collect::<Result<_>>()?;
+    let fig_13_2: Vec<_> = ch02::FIGURE_13_2
+        .iter()
+        .map(|l| Ok((*l, ch02::corridor_runs(*l, 100, 1000, 1)?)))
+        .collect::<Result<_>>()?;
+    let table = ch02::corridor_table(fig_13_1.iter().chain(&fig_13_2[1..]));
+    Ok(vec![
+        save_figure(
+            out,
+            "short_corridor_value.svg",
+            &ch02::corridor_value_figure()?,
+        )?,
+        save_figure(
+            out,
+            "short_corridor_reinforce.svg",
+            &ch02::corridor_figure("REINFORCE on the short corridor (S&B Fig. 13.1)", &fig_13_1)?,
+        )?,
+        save_figure(
+            out,
+            "short_corridor_baseline.svg",
+            &ch02::corridor_figure("REINFORCE with baseline (S&B Fig. 13.2)", &fig_13_2)?,
+        )?,
+        save_text(out, "short_corridor.md", &table)?,
+    ])
+}
+
+fn cartpole_estimators(out: &Path) -> Result<Vec<PathBuf>> {
+    let figure = ch02::cartpole_estimators(
+        &[
+            Estimator::TotalReturn,
+            Estimator::RewardToGo,
+            Estimator::ValueBaseline,
+        ],
+        &[1, 2, 3, 4, 5],
+        300_000,
+    )?;
+    Ok(vec![save_figure(out, "cartpole_estimators.svg", &figure)?])
 }
