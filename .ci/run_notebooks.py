@@ -1,0 +1,248 @@
+#!/usr/bin/env python3
+"""Execute notebooks with the evcxr `rust` kernel and fail on any error.
+
+    python3 .ci/run_notebooks.py [notebooks/NN_topic.ipynb ...]   (default: notebooks/*.ipynb)
+
+Each notebook is executed from a copy (the repository's file is never rewritten), with the
+kernel's working directory set to the notebook's folder, so `:dep rlbook = { path = ".." }` and
+`notebooks/evcxr.toml` (evcxr reads `evcxr.toml` from its working directory) resolve as they do
+for a student. The executed copies are saved under `target/notebooks/`.
+
+A notebook fails if
+
+- a cell has an `error` output (evcxr sends one for a compile error such as `error[E0308]`);
+- any output contains "panicked at" (evcxr reports a panic only as stderr text, with no error
+  output, so `jupyter nbconvert --execute` exits 0) or a rustc/cargo error line (`error: ...`);
+- a cell wrote to stderr: a top-level `x?;` on an `Err` makes evcxr print the error's Display on
+  stderr and nothing else, so stderr text is the only trace it leaves. A cell whose stderr is
+  expected can carry the cell tag `allow-stderr`;
+- the kernel died or a cell timed out.
+
+evcxr forwards the kernel's stdout/stderr on its own thread, so a line can reach Jupyter after
+the cell's "idle" status, and nbclient would drop it. The client below files such late outputs
+under the cell they belong to, and a last, silent cell is run so that late lines of the real last
+cell arrive while someone is still listening. (evcxr may also tag a late line with the next
+cell's request, so a problem can be reported one cell late.)
+
+Before a run, the repository's Cargo.lock is copied into evcxr's build folder (the `tmpdir` of
+`evcxr.toml`), so the notebooks build rlbook's dependencies at the versions its tests use.
+"""
+
+import argparse
+import pathlib
+import re
+import shutil
+import sys
+import time
+from datetime import datetime
+
+import nbformat
+from nbclient import NotebookClient
+from nbclient.exceptions import CellExecutionComplete, CellTimeoutError, DeadKernelError
+from nbclient.util import ensure_async
+from nbformat.v4 import new_code_cell
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+FAILURE_MARKERS = [
+    ("a panic", re.compile(r"panicked at")),
+    ("a compile error", re.compile(r"error\[E\d{4}\]")),
+    ("an error line", re.compile(r"^\s*error(\[[A-Z]?\d+\])?:", re.MULTILINE)),
+]
+SENTINEL = "std::thread::sleep(std::time::Duration::from_millis(500));"
+LATE_TYPES = ("stream", "error", "display_data", "execute_result")
+
+
+class LateOutputClient(NotebookClient):
+    """An nbclient that keeps outputs arriving after their cell finished (see the module doc)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.cells_by_msg_id = {}
+        self.late_outputs = 0
+
+    async def _async_poll_output_msg(self, parent_msg_id, cell, cell_index):
+        self.cells_by_msg_id[parent_msg_id] = (cell, cell_index)
+        while True:
+            msg = await ensure_async(self.kc.iopub_channel.get_msg(timeout=None))
+            msg_id = msg["parent_header"].get("msg_id")
+            if msg_id == parent_msg_id:
+                try:
+                    self.process_message(msg, cell, cell_index)
+                except CellExecutionComplete:
+                    return
+            elif msg_id in self.cells_by_msg_id and msg["msg_type"] in LATE_TYPES:
+                late_cell, late_index = self.cells_by_msg_id[msg_id]
+                self.late_outputs += 1
+                try:
+                    self.process_message(msg, late_cell, late_index)
+                except CellExecutionComplete:
+                    pass
+
+
+def output_text(output):
+    """All the text an output carries (stream text, traceback, text/plain and html data)."""
+    parts = []
+    if output.get("output_type") == "stream":
+        parts.append(output.get("text", ""))
+    elif output.get("output_type") == "error":
+        parts.append(output.get("ename", "") + ": " + output.get("evalue", ""))
+        parts.extend(output.get("traceback", []))
+    for mime in ("text/plain", "text/html", "text/markdown"):
+        data = output.get("data", {}).get(mime)
+        if data:
+            parts.append(data if isinstance(data, str) else "".join(data))
+    return ANSI.sub("", "\n".join(parts))
+
+
+def excerpt(text, match, width=160):
+    start = max(0, match.start() - 40)
+    return " ".join(text[start : start + width].split())
+
+
+def cell_problems(cell):
+    """Why a code cell counts as failed (empty list if it did not)."""
+    problems = []
+    allow_stderr = "allow-stderr" in cell.get("metadata", {}).get("tags", [])
+    streams = {"stdout": [], "stderr": []}
+    others = []
+    for output in cell.get("outputs", []):
+        text = output_text(output)
+        if output.get("output_type") == "error":
+            problems.append("error output: " + " ".join(text.split())[:300])
+        elif output.get("output_type") == "stream":
+            streams.setdefault(output.get("name", "stdout"), []).append(text)
+        else:
+            others.append(text)
+    # evcxr sends each printed line as its own stream output: judge the joined text
+    texts = [("stdout", "".join(streams.pop("stdout"))), ("stderr", "".join(streams.pop("stderr")))]
+    texts += [(name, "".join(parts)) for name, parts in streams.items()]
+    texts += [("display", t) for t in others]
+    for name, text in texts:
+        marker = next(((what, m) for what, pat in FAILURE_MARKERS if (m := pat.search(text))), None)
+        if marker:
+            what, m = marker
+            problems.append(f"{what} on {name}: …{excerpt(text, m)}…")
+        elif name == "stderr" and text.strip() and not allow_stderr:
+            problems.append("wrote to stderr (a `?` on an Err?): " + " ".join(text.split())[:200])
+    return problems
+
+
+def cell_seconds(cell):
+    timing = cell.get("metadata", {}).get("execution", {})
+    start, end = timing.get("iopub.execute_input"), timing.get("shell.execute_reply")
+    if not (start and end):
+        return None
+
+    def parse(stamp):
+        return datetime.fromisoformat(stamp.replace("Z", "+00:00"))
+
+    return (parse(end) - parse(start)).total_seconds()
+
+
+def pin_evcxr_lockfile(notebook_dir):
+    """Copies Cargo.lock into the evcxr build folder named by `notebook_dir/evcxr.toml`."""
+    config, lock = notebook_dir / "evcxr.toml", ROOT / "Cargo.lock"
+    if not (config.exists() and lock.exists()):
+        return
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11: leave evcxr to resolve versions itself
+        return
+    tmpdir = tomllib.loads(config.read_text()).get("evcxr", {}).get("tmpdir")
+    if tmpdir:
+        crate = notebook_dir / tmpdir
+        crate.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(lock, crate / "Cargo.lock")
+
+
+def run(path, args):
+    pin_evcxr_lockfile(path.parent)
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(new_code_cell(SENTINEL))
+    client = LateOutputClient(
+        nb,
+        kernel_name=args.kernel,
+        timeout=args.timeout,
+        startup_timeout=args.startup_timeout,
+        allow_errors=True,  # record every cell's outputs; the scan below decides
+        record_timing=True,
+        resources={"metadata": {"path": str(path.parent)}},
+    )
+    problems = []
+    start = time.monotonic()
+    try:
+        client.execute()
+    except CellTimeoutError as e:
+        problems.append(f"cell timed out after {args.timeout} s: {str(e).splitlines()[0]}")
+    except DeadKernelError as e:
+        problems.append(f"kernel died: {e}")
+    except Exception as e:  # noqa: BLE001 — any other failure of the run is a failure
+        problems.append(f"execution failed: {type(e).__name__}: {e}")
+    elapsed = time.monotonic() - start
+    sentinel = nb.cells[-1]
+    if not sentinel.get("outputs"):
+        nb.cells.pop()
+
+    code_cells = [c for c in nb.cells if c.cell_type == "code"]
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        first = next((l for l in cell.source.splitlines() if l.strip()), "")
+        where = f"cell {i} ({first[:60]!r})" if cell.source != SENTINEL else "after the last cell"
+        found = cell_problems(cell)
+        for p in found[:3]:
+            problems.append(f"{where}: {p}")
+        if len(found) > 3:
+            problems.append(f"{where}: … and {len(found) - 3} more")
+        secs = cell_seconds(cell)
+        if args.verbose and secs is not None and cell.source != SENTINEL:
+            print(f"    cell {i:>3} {secs:7.1f} s  {first[:70]}")
+    if args.verbose and client.late_outputs:
+        print(f"    ({client.late_outputs} output(s) arrived after their cell finished)")
+    unexecuted = [c for c in code_cells if c.get("execution_count") is None and c.source.strip()]
+    if unexecuted and not problems:
+        problems.append(f"{len(unexecuted)} code cell(s) were not executed")
+
+    out_dir = ROOT / "target" / "notebooks"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, out_dir / path.name)
+    return elapsed, problems
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("notebooks", nargs="*", type=pathlib.Path)
+    parser.add_argument("--kernel", default="rust")
+    parser.add_argument("--timeout", type=int, default=900, help="seconds per cell")
+    parser.add_argument("--startup-timeout", type=int, default=300)
+    parser.add_argument("-v", "--verbose", action="store_true", help="print each cell's time")
+    args = parser.parse_args()
+    paths = args.notebooks or sorted((ROOT / "notebooks").glob("*.ipynb"))
+    if not paths:
+        print("notebooks: none found")
+        return 1
+    passed, failed = 0, 0
+    total = time.monotonic()
+    for path in paths:
+        path = path.resolve()
+        print(f"{path.name}: running…", flush=True)
+        elapsed, problems = run(path, args)
+        if problems:
+            failed += 1
+            print(f"{path.name}: FAILED in {elapsed:.1f} s")
+            for p in problems:
+                print(f"  - {p}")
+        else:
+            passed += 1
+            print(f"{path.name}: ok in {elapsed:.1f} s")
+        sys.stdout.flush()
+    print(
+        f"notebooks: {passed} passed, {failed} failed "
+        f"({time.monotonic() - total:.1f} s; executed copies in target/notebooks/)"
+    )
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
