@@ -7,6 +7,9 @@
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use nalgebra::{DMatrix, DVector};
+
+use crate::pg::estimators::reward_to_go;
 use crate::rollout::discounted_return;
 
 /// The outcome of checking a student's function.
@@ -84,6 +87,112 @@ pub fn check_discounted_return(student: impl Fn(&[f64], f64) -> f64) -> CheckRep
     CheckReport {
         exercise: "discounted return".into(),
         cases,
+        first_failure: None,
+    }
+}
+
+fn random_rewards(rng: &mut Xoshiro256PlusPlus, case: usize) -> (Vec<f64>, f64) {
+    let len = if case == 0 {
+        0
+    } else {
+        rng.random_range(1..=50)
+    };
+    let rewards: Vec<f64> = (0..len).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let gamma = match case % 4 {
+        0 => 1.0,
+        1 => 0.0,
+        _ => rng.random_range(0.5..1.0),
+    };
+    (rewards, gamma)
+}
+
+/// Checks a student's reward-to-go `G_t = Σ_{t' ≥ t} γ^{t'−t} r_{t'}` (one value per step)
+/// against [`crate::pg::estimators::reward_to_go`] on 200 random reward sequences, to a relative
+/// tolerance of 1e-9.
+pub fn check_reward_to_go(student: impl Fn(&[f64], f64) -> Vec<f64>) -> CheckReport {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2025);
+    let cases = 200;
+    let name = "reward-to-go".to_string();
+    for case in 0..cases {
+        let (rewards, gamma) = random_rewards(&mut rng, case);
+        let expected = reward_to_go(&rewards, gamma);
+        let got = student(&rewards, gamma);
+        if got.len() != expected.len() {
+            return CheckReport {
+                exercise: name,
+                cases: case + 1,
+                first_failure: Some(format!(
+                    "case {case}: {} rewards, gamma {gamma:.3}: yours has {} entries, expected one per step",
+                    rewards.len(),
+                    got.len()
+                )),
+            };
+        }
+        if let Some(t) = (0..got.len()).find(|&t| {
+            let agrees = (got[t] - expected[t]).abs() <= 1e-9 * expected[t].abs().max(1.0);
+            !agrees
+        }) {
+            return CheckReport {
+                exercise: name,
+                cases: case + 1,
+                first_failure: Some(format!(
+                    "case {case}: {} rewards, gamma {gamma:.3}: at t = {t} yours {}, expected {}",
+                    rewards.len(),
+                    got[t],
+                    expected[t]
+                )),
+            };
+        }
+    }
+    CheckReport {
+        exercise: name,
+        cases,
+        first_failure: None,
+    }
+}
+
+/// The signature of a student's conjugate-gradient solver: given `v ↦ A v`, `b` and an
+/// iteration count, return `x ≈ A⁻¹ b`.
+pub type CgSolver =
+    dyn Fn(&dyn Fn(&DVector<f64>) -> DVector<f64>, &DVector<f64>, usize) -> DVector<f64>;
+
+/// Checks a student's conjugate gradient on 30 random symmetric positive-definite systems of
+/// sizes 1 to 30 (condition number ≤ 40): with `d` iterations the answer must match a Cholesky
+/// solve to a relative error of 1e-6 — the lecture's "converges in at most d steps".
+pub fn check_conjugate_gradient(student: &CgSolver) -> CheckReport {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2026);
+    let name = "conjugate gradient".to_string();
+    for d in 1..=30 {
+        let q = crate::nn::orthogonal(d, d, 1.0, &mut rng);
+        let eig = DVector::from_fn(d, |_, _| rng.random_range(0.5..20.0));
+        let a = &q * DMatrix::from_diagonal(&eig) * q.transpose();
+        let b = DVector::from_fn(d, |_, _| rng.random_range(-1.0..1.0));
+        let exact = a.clone().cholesky().expect("SPD by construction").solve(&b);
+        let got = student(&|v: &DVector<f64>| &a * v, &b, d);
+        let err = if got.len() == d {
+            (&got - &exact).norm() / exact.norm()
+        } else {
+            f64::INFINITY
+        };
+        let agrees = err <= 1e-6;
+        if !agrees {
+            return CheckReport {
+                exercise: name,
+                cases: d,
+                first_failure: Some(format!(
+                    "d = {d}: relative error {err:.3e} after {d} iterations (needs ≤ 1e-6){}",
+                    if got.len() == d {
+                        String::new()
+                    } else {
+                        format!("; yours has {} entries", got.len())
+                    }
+                )),
+            };
+        }
+    }
+    CheckReport {
+        exercise: name,
+        cases: 30,
         first_failure: None,
     }
 }

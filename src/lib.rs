@@ -13,6 +13,7 @@
 //! Later chapters (baselines, NPG, TRPO, GAE, PPO, Dyna, VAML, IterVAML, PAML) join this tree in
 //! lecture order as they are written.
 
+pub mod bench;
 pub mod checkpoint;
 pub mod dist;
 pub mod env;
@@ -34,3 +35,11 @@ pub mod runlog;
 pub mod value;
 
 pub use error::{Error, Result};
+
+/// The random number generator every part of rlbook uses (portable, seedable, serializable).
+pub type Rng = rand_xoshiro::Xoshiro256PlusPlus;
+
+/// A generator seeded from `seed`: `rlbook::seeded(1)`.
+pub fn seeded(seed: u64) -> Rng {
+    <Rng as rand::SeedableRng>::seed_from_u64(seed)
+}

@@ -54,6 +54,14 @@ impl ActionDist {
         }
     }
 
+    /// The category probabilities of a categorical distribution (`None` for a Gaussian).
+    pub fn probs(&self) -> Option<&[f64]> {
+        match self {
+            ActionDist::Categorical(c) => Some(&c.probs),
+            ActionDist::Gaussian(_) => None,
+        }
+    }
+
     /// `log π(a|s)`. The action must be of the distribution's kind.
     pub fn log_prob(&self, a: &Action) -> f64 {
         match (self, a) {
@@ -79,6 +87,39 @@ impl ActionDist {
             (ActionDist::Gaussian(g), Action::Continuous(v)) => g.grad_log_prob(v),
             (ActionDist::Categorical(c), _) => vec![f64::NAN; c.n()],
             (ActionDist::Gaussian(g), _) => vec![f64::NAN; 2 * g.dim()],
+        }
+    }
+
+    /// `KL(self‖other)` between two distributions of the same kind (NaN otherwise).
+    pub fn kl(&self, other: &ActionDist) -> f64 {
+        match (self, other) {
+            (ActionDist::Categorical(p), ActionDist::Categorical(q)) => p.kl(q),
+            (ActionDist::Gaussian(p), ActionDist::Gaussian(q)) => p.kl(q),
+            _ => f64::NAN,
+        }
+    }
+
+    /// `∇_φ KL(self‖other)` with respect to **other's** parameters φ.
+    pub fn grad_kl_wrt_other(&self, other: &ActionDist) -> Vec<f64> {
+        match (self, other) {
+            (ActionDist::Categorical(p), ActionDist::Categorical(q)) => p.grad_kl_wrt_other(q),
+            (ActionDist::Gaussian(p), ActionDist::Gaussian(q)) => p.grad_kl_wrt_other(q),
+            (_, ActionDist::Categorical(q)) => vec![f64::NAN; q.n()],
+            (_, ActionDist::Gaussian(q)) => vec![f64::NAN; 2 * q.dim()],
+        }
+    }
+
+    /// `M(φ) v`: the Fisher matrix of the distribution parameters times a vector (logits:
+    /// `diag(p) − ppᵀ`; Gaussian `[μ, log σ]`: `diag(1/σ², 2)`).
+    pub fn fisher_vector(&self, v: &[f64]) -> Vec<f64> {
+        match self {
+            ActionDist::Categorical(c) => c.fisher_vector(v),
+            ActionDist::Gaussian(g) => g
+                .fisher_diagonal()
+                .iter()
+                .zip(v)
+                .map(|(m, x)| m * x)
+                .collect(),
         }
     }
 
@@ -152,6 +193,23 @@ impl MlpPolicy {
         Ok(MlpPolicy {
             net: Mlp::linear(feature_dim, n_actions)?,
             head: PolicyHead::Categorical { n: n_actions },
+        })
+    }
+
+    /// The linear-Gaussian policy `a ~ N(W s, diag(σ²))` (no bias, `W = 0`, `log σ = init_log_std`).
+    pub fn linear_gaussian(obs_dim: usize, act_dim: usize, init_log_std: f64) -> Result<Self> {
+        if !init_log_std.is_finite() {
+            return Err(Error::invalid(
+                "init_log_std",
+                init_log_std,
+                "must be finite",
+            ));
+        }
+        Ok(MlpPolicy {
+            net: Mlp::linear(obs_dim, act_dim)?,
+            head: PolicyHead::Gaussian {
+                log_std: DVector::from_element(act_dim, init_log_std),
+            },
         })
     }
 
@@ -267,6 +325,15 @@ impl MlpPolicy {
             .collect()
     }
 
+    /// `log π(a_i|s_i)` for every column of `obs` and its action.
+    pub fn log_probs(&self, obs: &DMatrix<f64>, actions: &[Action]) -> Vec<f64> {
+        self.dists(obs)
+            .iter()
+            .zip(actions)
+            .map(|(d, a)| d.log_prob(a))
+            .collect()
+    }
+
     /// Samples `a ~ π(·|s)`, returning the action and `log π(a|s)`.
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f64], rng: &mut R) -> (Action, f64) {
         let d = self.dist(obs);
@@ -309,6 +376,38 @@ impl MlpPolicy {
                 net_grad.iter().chain(log_std_grad.iter()).copied(),
             )
         }
+    }
+
+    /// The tangent of every sample's distribution parameters along a parameter direction `v`:
+    /// column `i` is `J_i v` with `J_i = ∂φ_i/∂θ` (forward mode through the network; the
+    /// Gaussian's `log σ` part is `v`'s own `log σ` block).
+    pub fn dist_param_jvp(&self, obs: &DMatrix<f64>, v: &DVector<f64>) -> DMatrix<f64> {
+        let n_net = self.net.n_params();
+        let (_, dout) = self.net.jvp(obs, &v.rows(0, n_net).into_owned());
+        match &self.head {
+            PolicyHead::Categorical { .. } => dout,
+            PolicyHead::Gaussian { log_std } => {
+                let k = log_std.len();
+                let mut t = DMatrix::zeros(2 * k, obs.ncols());
+                t.rows_mut(0, k).copy_from(&dout);
+                for mut col in t.columns_mut(0, obs.ncols()).column_iter_mut() {
+                    col.rows_mut(k, k).copy_from(&v.rows(n_net, k));
+                }
+                t
+            }
+        }
+    }
+
+    /// The score of every sample, `∇_θ log π(a_i|s_i)`, as the rows of an `N × d` matrix (one
+    /// backward pass per sample: for the small policies whose Fisher matrix is formed explicitly).
+    pub fn per_sample_scores(&self, obs: &DMatrix<f64>, actions: &[Action]) -> DMatrix<f64> {
+        let mut g = DMatrix::zeros(obs.ncols(), self.n_params());
+        for i in 0..obs.ncols() {
+            let col = obs.columns(i, 1).into_owned();
+            let score = self.grad_weighted_log_prob(&col, &actions[i..i + 1], &[1.0]);
+            g.row_mut(i).copy_from(&score.transpose());
+        }
+        g
     }
 
     /// `∇_θ Σ_i w_i log π(a_i|s_i)`: the score-function gradient every policy-gradient estimator

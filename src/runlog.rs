@@ -26,6 +26,10 @@ impl MetricsRow for crate::pg::reinforce::IterationLog {
             "entropy",
             "loss",
             "value_mse",
+            "kl",
+            "surrogate_gain",
+            "backtracks",
+            "cg_residual",
             "wall_s",
         ]
     }
@@ -39,6 +43,10 @@ impl MetricsRow for crate::pg::reinforce::IterationLog {
             self.entropy,
             self.loss,
             self.value_mse.unwrap_or(f64::NAN),
+            self.step.kl.unwrap_or(f64::NAN),
+            self.step.surrogate_gain.unwrap_or(f64::NAN),
+            self.step.backtracks.map_or(f64::NAN, |b| b as f64),
+            self.step.cg_residual.unwrap_or(f64::NAN),
             self.wall_s,
         ]
     }

@@ -374,7 +374,7 @@ fn spaces_and_limits() {
     let err = make("mountaincar").err().unwrap().to_string();
     assert_eq!(
         err,
-        "env = mountaincar: must be one of cartpole, pendulum, acrobot"
+        "env = mountaincar: must be one of cartpole, pendulum, acrobot, short-corridor"
     );
 }
 

@@ -17,7 +17,8 @@ use rlbook::env::{self, ENV_NAMES};
 use rlbook::error::{check_at_least, Error, Result};
 use rlbook::optim::OptimizerKind;
 use rlbook::pg::estimators::Estimator;
-use rlbook::pg::reinforce::{Reinforce, ReinforceConfig};
+use rlbook::pg::npg::NaturalStep;
+use rlbook::pg::reinforce::{Reinforce, ReinforceConfig, UpdateRule};
 use rlbook::rollout::evaluate;
 use rlbook::runlog::{plot_runs, write_run, RunLog};
 
@@ -35,7 +36,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Train an algorithm; writes DIR/metrics.csv and DIR/summary.json.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Replay actions from a given state under the gymnasium oracle protocol; one JSON line per step.
     Replay {
         /// Env name or id (cartpole, pendulum, acrobot).
@@ -82,6 +83,14 @@ enum Command {
     },
     /// List the environments with their spaces.
     Envs,
+    /// Run a benchmark (wall-clock measurements; see BENCHMARKS.md).
+    Bench {
+        /// A benchmark name; omit for all.
+        name: Option<String>,
+        /// Where plots go.
+        #[arg(long, default_value = "book/src/figures")]
+        out: PathBuf,
+    },
 
     /// Regenerate the book's figures (all, or the one named).
     Figures {
@@ -100,6 +109,10 @@ enum Command {
 enum Algorithm {
     /// Vanilla REINFORCE: every step weighted by its trajectory's whole return.
     Reinforce,
+    /// The natural policy gradient with a KL-sized step (chapter 3).
+    Npg,
+    /// Trust Region Policy Optimization (chapter 3).
+    Trpo,
 }
 
 #[derive(clap::Args)]
@@ -143,6 +156,9 @@ struct TrainArgs {
     /// Regression steps on the value baseline per update.
     #[arg(long)]
     value_iters: Option<usize>,
+    /// NPG/TRPO: the KL radius δ.
+    #[arg(long, allow_hyphen_values = true)]
+    max_kl: Option<f64>,
     /// Learning rate.
     #[arg(long, allow_hyphen_values = true)]
     lr: Option<f64>,
@@ -168,6 +184,7 @@ impl TrainArgs {
             ("--optimizer", self.optimizer.is_some()),
             ("--value-lr", self.value_lr.is_some()),
             ("--value-iters", self.value_iters.is_some()),
+            ("--max-kl", self.max_kl.is_some()),
         ]
         .into_iter()
         .filter_map(|(name, given)| given.then_some(name))
@@ -206,7 +223,7 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<()> {
     match command {
-        Command::Train(args) => train(args),
+        Command::Train(args) => train(*args),
         Command::Replay {
             env,
             state,
@@ -237,6 +254,12 @@ fn run(command: Command) -> Result<()> {
                 .collect::<Result<Vec<_>>>()?;
             plot_runs(&logs, &x, &metric)?.save(&out)?;
             println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Bench { name, out } => {
+            for line in rlbook::bench::run(name.as_deref(), &out)? {
+                println!("{line}");
+            }
             Ok(())
         }
         Command::Envs => {
@@ -283,13 +306,31 @@ fn progress_bar(total: u64) -> ProgressBar {
 fn train(args: TrainArgs) -> Result<()> {
     check_at_least("checkpoint_every", args.checkpoint_every, 1)?;
     match args.algorithm {
-        Algorithm::Reinforce => {
+        Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
             let (mut agent, out) = match &args.resume {
                 Some(dir) => resume_reinforce(&args, dir)?,
                 None => {
-                    let defaults = ReinforceConfig::default();
+                    let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
+                    let mut defaults = match args.algorithm {
+                        Algorithm::Reinforce => ReinforceConfig::default(),
+                        Algorithm::Npg => ReinforceConfig::npg(&env_name),
+                        Algorithm::Trpo => ReinforceConfig::trpo(&env_name),
+                    };
+                    if let Some(max_kl) = args.max_kl {
+                        match &mut defaults.update {
+                            UpdateRule::TrustRegion(c) => c.max_kl = max_kl,
+                            UpdateRule::Natural(c) => c.step = NaturalStep::Kl { max_kl },
+                            UpdateRule::Gradient => {
+                                return Err(Error::invalid(
+                                    "--max-kl",
+                                    max_kl,
+                                    "applies to npg and trpo only",
+                                ))
+                            }
+                        }
+                    }
                     let config = ReinforceConfig {
-                        env: args.env.clone().unwrap_or(defaults.env.clone()),
+                        env: env_name,
                         seed: args.seed.unwrap_or(defaults.seed),
                         // With only a step budget, iterate until the budget is used up.
                         iterations: args.iters.unwrap_or(if args.steps.is_some() {
@@ -327,6 +368,22 @@ fn train(args: TrainArgs) -> Result<()> {
                 Some(s) => s as u64,
                 None => config.iterations as u64,
             });
+            if let Some(given) = args.resume.as_ref().map(|_| args.algorithm) {
+                let algorithm = agent.state.config.update.algorithm();
+                let named = match given {
+                    Algorithm::Reinforce => "reinforce",
+                    Algorithm::Npg => "npg",
+                    Algorithm::Trpo => "trpo",
+                };
+                if algorithm != named {
+                    return Err(Error::invalid(
+                        "algorithm",
+                        named,
+                        format!("the run to resume is a {algorithm} run"),
+                    ));
+                }
+            }
+            let algorithm = agent.state.config.update.algorithm();
             while !agent.is_done() {
                 let log = agent.update()?;
                 bar.set_position(if by_steps {
@@ -344,7 +401,7 @@ fn train(args: TrainArgs) -> Result<()> {
             let s = &agent.state;
             match s.logs.last() {
                 Some(last) => println!(
-                    "reinforce on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
+                    "{algorithm} on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
                     s.config.env,
                     last.mean_return,
                     s.env_steps,
@@ -385,7 +442,7 @@ fn save_reinforce(agent: &Reinforce, out: &Path) -> Result<()> {
     let last = s.logs.last();
     write_run(
         out,
-        "reinforce",
+        s.config.update.algorithm(),
         &s.logs,
         &s.config,
         last.map_or(f64::NAN, |l| l.mean_return),
@@ -414,7 +471,7 @@ fn eval(
     let file = checkpoint_path(path);
     let (algorithm, _) = checkpoint::read(&file)?;
     let (policy, env_name) = match algorithm.as_str() {
-        "reinforce" => {
+        "reinforce" | "npg" | "trpo" => {
             let agent = Reinforce::resume(&file)?;
             (agent.state.policy, agent.state.config.env)
         }
@@ -422,7 +479,7 @@ fn eval(
             return Err(Error::invalid(
                 "algorithm",
                 other,
-                "eval knows reinforce checkpoints",
+                "eval knows reinforce, npg and trpo checkpoints",
             ));
         }
     };

@@ -21,7 +21,14 @@ use crate::rollout::{collect_episodes, EpisodeBatch};
 use crate::value::ValueFunction;
 
 /// The estimators the chapter compares, in its order.
-pub const COMPARED: [Estimator; 6] = Estimator::ALL;
+pub const COMPARED: [Estimator; 6] = [
+    Estimator::TotalReturn,
+    Estimator::MeanBaseline,
+    Estimator::OptimalBaseline,
+    Estimator::RewardToGo,
+    Estimator::TimeBaseline,
+    Estimator::ValueBaseline,
+];
 
 /// A random finite-horizon MDP for measuring estimators: `layers` layers of `width` states,
 /// every episode starting in state 0 of layer 0 and moving one layer per step (random transitions

@@ -4,6 +4,7 @@
 
 pub mod ch01;
 pub mod ch02;
+pub mod ch03;
 
 use std::path::{Path, PathBuf};
 
@@ -40,6 +41,21 @@ pub const FIGURES: &[(&str, &str, Generator)] = &[
         "cartpole_estimators",
         "Ch. 2: total return vs reward-to-go vs learned baseline on CartPole-v1, 5 seeds, equal step budget",
         cartpole_estimators,
+    ),
+    (
+        "npg_covariance",
+        "Ch. 3: vanilla vs natural steps under a reparameterization θ = Aφ, and a table of the trials",
+        npg_covariance,
+    ),
+    (
+        "methods_cartpole",
+        "Ch. 3: vanilla PG vs NPG vs TRPO on CartPole-v1, 5 seeds, 250k steps, and the final returns",
+        methods_cartpole,
+    ),
+    (
+        "methods_pendulum",
+        "Ch. 3: vanilla PG vs NPG vs TRPO on Pendulum-v1, 5 seeds, 200k steps, and the final returns",
+        methods_pendulum,
     ),
 ];
 
@@ -182,4 +198,58 @@ fn cartpole_estimators(out: &Path) -> Result<Vec<PathBuf>> {
         300_000,
     )?;
     Ok(vec![save_figure(out, "cartpole_estimators.svg", &figure)?])
+}
+
+fn npg_covariance(out: &Path) -> Result<Vec<PathBuf>> {
+    let trials = ch03::covariance_trials(7)?;
+    let mut table = String::from(
+        "| condition number of A | KL between vanilla results | KL between natural results | KL size of the natural step |\n|---:|---:|---:|---:|\n",
+    );
+    for t in &trials {
+        table.push_str(&format!(
+            "| {:.1} | {:.3e} | {:.3e} | {:.3e} |\n",
+            t.condition, t.vanilla_kl, t.natural_kl, t.natural_step_kl
+        ));
+    }
+    Ok(vec![
+        save_figure(
+            out,
+            "npg_covariance.svg",
+            &ch03::covariance_figure(&trials)?,
+        )?,
+        save_text(out, "npg_covariance.md", &table)?,
+    ])
+}
+
+fn methods(out: &Path, env: &str, steps: usize, title: &str) -> Result<Vec<PathBuf>> {
+    let seeds = [1, 2, 3, 4, 5];
+    let configs = ch03::method_configs(env, steps);
+    let (figure, finals) = ch03::compare(&configs, &seeds, title)?;
+    let labels: Vec<String> = configs.iter().map(|(l, _)| l.clone()).collect();
+    Ok(vec![
+        save_figure(out, &format!("methods_{env}.svg"), &figure)?,
+        save_text(
+            out,
+            &format!("methods_{env}.md"),
+            &ch03::finals_table(&labels, &finals, &seeds),
+        )?,
+    ])
+}
+
+fn methods_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    methods(
+        out,
+        "cartpole",
+        250_000,
+        "Vanilla PG vs NPG vs TRPO on CartPole-v1 (equal step budget)",
+    )
+}
+
+fn methods_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    methods(
+        out,
+        "pendulum",
+        200_000,
+        "Vanilla PG vs NPG vs TRPO on Pendulum-v1 (equal step budget)",
+    )
 }

@@ -30,26 +30,35 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn apply(self, z: f64) -> f64 {
-        match self {
-            Activation::Tanh => z.tanh(),
-            Activation::Relu => z.max(0.0),
-            Activation::Identity => z,
-        }
-    }
-
-    /// Derivative expressed through the pre-activation `z` and the output `a = f(z)`.
-    fn derivative(self, z: f64, a: f64) -> f64 {
+    /// Derivative expressed through the output `a = f(z)` alone (all three allow it:
+    /// `1 − a²`, `1[a > 0]`, `1`), so the backward pass needs only the activations.
+    fn derivative(self, a: f64) -> f64 {
         match self {
             Activation::Tanh => 1.0 - a * a,
             Activation::Relu => {
-                if z > 0.0 {
+                if a > 0.0 {
                     1.0
                 } else {
                     0.0
                 }
             }
             Activation::Identity => 1.0,
+        }
+    }
+
+    /// `z ← f(z)` in place.
+    fn apply_in_place(self, z: &mut DMatrix<f64>) {
+        match self {
+            Activation::Tanh => z.apply(|v| *v = v.tanh()),
+            Activation::Relu => z.apply(|v| *v = v.max(0.0)),
+            Activation::Identity => {}
+        }
+    }
+
+    /// `g ← g ⊙ f'(z)` in place, from the outputs `a = f(z)`.
+    fn scale_by_derivative(self, g: &mut DMatrix<f64>, a: &DMatrix<f64>) {
+        if self != Activation::Identity {
+            g.zip_apply(a, |g, a| *g *= self.derivative(a));
         }
     }
 }
@@ -73,12 +82,11 @@ pub struct Mlp {
     pub layers: Vec<Dense>,
 }
 
-/// What [`Mlp::forward_cached`] keeps for the backward pass: each layer's input and
-/// pre-activation, and the network output.
+/// What [`Mlp::forward_cached`] keeps for the backward pass: each layer's input, and the
+/// network output.
 #[derive(Debug, Clone)]
 pub struct MlpCache {
     inputs: Vec<DMatrix<f64>>,
-    pre_activations: Vec<DMatrix<f64>>,
     /// The network output `Y`.
     pub output: DMatrix<f64>,
 }
@@ -199,8 +207,8 @@ impl Mlp {
     pub fn forward(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut a = x.clone();
         for layer in &self.layers {
-            let act = layer.activation;
-            a = Self::affine(layer, &a).map(|z| act.apply(z));
+            a = Self::affine(layer, &a);
+            layer.activation.apply_in_place(&mut a);
         }
         a
     }
@@ -214,21 +222,14 @@ impl Mlp {
     /// Forward pass that keeps what [`Mlp::backward`] needs.
     pub fn forward_cached(&self, x: &DMatrix<f64>) -> MlpCache {
         let mut inputs = Vec::with_capacity(self.layers.len());
-        let mut pre_activations = Vec::with_capacity(self.layers.len());
         let mut a = x.clone();
         for layer in &self.layers {
-            let z = Self::affine(layer, &a);
-            let act = layer.activation;
-            let next = z.map(|v| act.apply(v));
+            let mut next = Self::affine(layer, &a);
+            layer.activation.apply_in_place(&mut next);
             inputs.push(a);
-            pre_activations.push(z);
             a = next;
         }
-        MlpCache {
-            inputs,
-            pre_activations,
-            output: a,
-        }
+        MlpCache { inputs, output: a }
     }
 
     /// Reverse mode: given `Ȳ = ∂ℓ/∂Y` (same shape as the output), returns `∂ℓ/∂θ` as a flat
@@ -241,16 +242,13 @@ impl Mlp {
         let offsets = self.offsets();
         let mut upstream = dy.clone();
         for (l, layer) in self.layers.iter().enumerate().rev() {
-            let z = &cache.pre_activations[l];
             let a = if l + 1 < self.layers.len() {
                 &cache.inputs[l + 1]
             } else {
                 &cache.output
             };
-            let act = layer.activation;
-            let dz = DMatrix::from_fn(z.nrows(), z.ncols(), |i, j| {
-                upstream[(i, j)] * act.derivative(z[(i, j)], a[(i, j)])
-            });
+            let mut dz = upstream;
+            layer.activation.scale_by_derivative(&mut dz, a);
             let dw = &dz * cache.inputs[l].transpose();
             let o = offsets[l];
             grad.rows_mut(o, dw.len()).copy_from_slice(dw.as_slice());
@@ -273,18 +271,16 @@ impl Mlp {
         let mut da = DMatrix::zeros(x.nrows(), x.ncols());
         for (l, layer) in self.layers.iter().enumerate() {
             let (dw, db) = self.split_layer(v, offsets[l], l);
-            let z = Self::affine(layer, &a);
+            let mut next = Self::affine(layer, &a);
+            layer.activation.apply_in_place(&mut next);
             let mut dz = &dw * &a + &layer.w * &da;
             if !db.is_empty() {
                 for mut col in dz.column_iter_mut() {
                     col += &db;
                 }
             }
-            let act = layer.activation;
-            let next = z.map(|v| act.apply(v));
-            da = DMatrix::from_fn(z.nrows(), z.ncols(), |i, j| {
-                dz[(i, j)] * act.derivative(z[(i, j)], next[(i, j)])
-            });
+            layer.activation.scale_by_derivative(&mut dz, &next);
+            da = dz;
             a = next;
         }
         (a, da)

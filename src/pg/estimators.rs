@@ -17,8 +17,9 @@
 //! | `RewardToGo` (causality) | `Σ_{t' ≥ t} γ^{t'} r_{t'}` — rewards before `t` dropped |
 //! | `TimeBaseline` | reward-to-go minus its mean at the same `t` over the *other* trajectories |
 //! | `ValueBaseline` | reward-to-go minus `γᵗ V_φ(s_t)`, `V_φ` fitted on earlier data |
+//! | `Advantage` | `G_t − V_φ(s_t)` with `G_t = Σ_{t' ≥ t} γ^{t'−t} r_{t'}` (no `γᵗ`: biased for `γ < 1`) |
 //!
-//! All of them are unbiased for `∇J(θ)` of the discounted objective `J = E[Σ_t γᵗ r_t]`:
+//! All of them but `Advantage` are unbiased for `∇J(θ)` of the discounted objective `J = E[Σ_t γᵗ r_t]`:
 //! a reward earned before `t` is independent of `a_t` given the past, and a baseline that does not
 //! depend on `a_t` (nor, for the batch baselines, on trajectory `i` itself: hence the
 //! leave-one-out means) has `E[∇log π(a_t|s_t) b] = b ∇Σ_a π(a|s_t) = 0`. The factor `γᵗ` in the
@@ -48,17 +49,23 @@ pub enum Estimator {
     TimeBaseline,
     /// Reward-to-go minus `γᵗ V_φ(s_t)`, a learned state-value baseline.
     ValueBaseline,
+    /// The advantage estimate `G_t − V_φ(s_t)` without the factor `γᵗ`: what practical
+    /// implementations (TRPO, PPO) weight by. Identical to `ValueBaseline` for `γ = 1`; for
+    /// `γ < 1` it stops discounting a step's importance by how late it comes, a bias traded for
+    /// equal attention to every step.
+    Advantage,
 }
 
 impl Estimator {
     /// Every estimator, in the order of the chapter.
-    pub const ALL: [Estimator; 6] = [
+    pub const ALL: [Estimator; 7] = [
         Estimator::TotalReturn,
         Estimator::MeanBaseline,
         Estimator::OptimalBaseline,
         Estimator::RewardToGo,
         Estimator::TimeBaseline,
         Estimator::ValueBaseline,
+        Estimator::Advantage,
     ];
 
     /// Short name (CLI and figures).
@@ -70,6 +77,7 @@ impl Estimator {
             Estimator::RewardToGo => "rtg",
             Estimator::TimeBaseline => "rtg-time-baseline",
             Estimator::ValueBaseline => "baseline",
+            Estimator::Advantage => "advantage",
         }
     }
 
@@ -90,7 +98,7 @@ impl Estimator {
 
     /// True if the weights need a value function.
     pub fn needs_value(self) -> bool {
-        self == Estimator::ValueBaseline
+        matches!(self, Estimator::ValueBaseline | Estimator::Advantage)
     }
 }
 
@@ -200,7 +208,7 @@ pub fn step_weights(
             }
             per_step(&|i, t| tails[i][t] - leave_one_out_mean(sum[t], count[t], tails[i][t]))
         }
-        Estimator::ValueBaseline => {
+        Estimator::ValueBaseline | Estimator::Advantage => {
             let v = values.ok_or_else(|| missing("values", estimator))?;
             if v.len() != batch.n_steps() {
                 return Err(Error::invalid(
@@ -217,7 +225,15 @@ pub fn step_weights(
                     Some(start)
                 })
                 .collect();
-            per_step(&|i, t| tails[i][t] - gamma.powi(t as i32) * v[offsets[i] + t])
+            if estimator == Estimator::ValueBaseline {
+                per_step(&|i, t| tails[i][t] - gamma.powi(t as i32) * v[offsets[i] + t])
+            } else {
+                let to_go: Vec<Vec<f64>> = trajs
+                    .iter()
+                    .map(|t| reward_to_go(&t.rewards, gamma))
+                    .collect();
+                per_step(&|i, t| to_go[i][t] - v[offsets[i] + t])
+            }
         }
     })
 }

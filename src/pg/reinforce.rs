@@ -33,6 +33,8 @@ use crate::optim::{Optimizer, OptimizerKind};
 use crate::pg::estimators::{
     batch_weights, gradient_from_weights, reward_to_go, total_return_weights, Estimator,
 };
+use crate::pg::npg::{natural_step, NaturalConfig, StepLog};
+use crate::pg::trpo::{trust_region_step, TrustRegionConfig};
 use crate::policy::MlpPolicy;
 use crate::rollout::{collect_episodes, first_non_finite, EpisodeBatch};
 use crate::value::ValueFunction;
@@ -53,7 +55,10 @@ pub struct ReinforceConfig {
     /// The weight of each score: the whole return (chapter 1) or a variance-reduced one
     /// (chapter 2).
     pub estimator: Estimator,
-    /// The policy's optimizer.
+    /// How the policy moves given `ĝ`: a first-order optimizer step (chapters 1–2), the natural
+    /// gradient or TRPO's trust-region step (chapter 3).
+    pub update: UpdateRule,
+    /// The policy's optimizer (for [`UpdateRule::Gradient`]).
     pub optimizer: OptimizerKind,
     /// The policy's step size `α`.
     pub learning_rate: f64,
@@ -71,6 +76,29 @@ pub struct ReinforceConfig {
     pub value_iterations: usize,
 }
 
+/// How the shared loop turns `ĝ` into a step.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateRule {
+    /// `θ ← θ + α ĝ` by the configured first-order optimizer (REINFORCE).
+    Gradient,
+    /// `θ ← θ + α F⁻¹ĝ` (the natural policy gradient).
+    Natural(NaturalConfig),
+    /// TRPO's conjugate-gradient step with a backtracking line search on the surrogate and KL.
+    TrustRegion(TrustRegionConfig),
+}
+
+impl UpdateRule {
+    /// The algorithm's name: `reinforce`, `npg` or `trpo`.
+    pub fn algorithm(&self) -> &'static str {
+        match self {
+            UpdateRule::Gradient => "reinforce",
+            UpdateRule::Natural(_) => "npg",
+            UpdateRule::TrustRegion(_) => "trpo",
+        }
+    }
+}
+
 // ANCHOR: config_default
 impl Default for ReinforceConfig {
     fn default() -> Self {
@@ -81,6 +109,7 @@ impl Default for ReinforceConfig {
             max_env_steps: None,
             episodes_per_batch: 20,
             estimator: Estimator::TotalReturn,
+            update: UpdateRule::Gradient,
             optimizer: OptimizerKind::Adam,
             learning_rate: 0.01,
             adam_eps: 1e-8,
@@ -95,6 +124,40 @@ impl Default for ReinforceConfig {
 // ANCHOR_END: config_default
 
 impl ReinforceConfig {
+    /// The chapter-3 settings shared by NPG and TRPO on `env`: advantages `G_t − V(s_t)` from a
+    /// learned value function, `γ = 0.99`, 10 episodes per update, 32-unit networks.
+    fn second_order(env: &str, update: UpdateRule) -> Self {
+        ReinforceConfig {
+            env: env.to_string(),
+            iterations: 50,
+            episodes_per_batch: 10,
+            estimator: Estimator::Advantage,
+            update,
+            gamma: 0.99,
+            hidden: vec![32],
+            value_hidden: vec![32],
+            value_learning_rate: 0.01,
+            value_iterations: 20,
+            ..ReinforceConfig::default()
+        }
+    }
+
+    /// TRPO's defaults: δ = 0.01, 10 CG iterations, damping 0.1, β = 0.8, 10 backtracks.
+    pub fn trpo(env: &str) -> Self {
+        Self::second_order(env, UpdateRule::TrustRegion(TrustRegionConfig::default()))
+    }
+
+    /// The natural policy gradient with the KL-sized step `√(2δ / xᵀFx)` (δ = 0.01), no line
+    /// search.
+    pub fn npg(env: &str) -> Self {
+        Self::second_order(env, UpdateRule::Natural(NaturalConfig::default()))
+    }
+
+    /// Vanilla policy gradient on the same advantages (Adam, α = 0.01): the chapter-3 baseline.
+    pub fn vanilla_pg(env: &str) -> Self {
+        Self::second_order(env, UpdateRule::Gradient)
+    }
+
     /// Checks every field; the error names the field, the value and what is allowed.
     pub fn validate(&self) -> Result<()> {
         check_at_least("iterations", self.iterations, 1)?;
@@ -116,6 +179,11 @@ impl ReinforceConfig {
                     "must be at least 1",
                 ));
             }
+        }
+        match &self.update {
+            UpdateRule::Gradient => {}
+            UpdateRule::Natural(c) => c.validate()?,
+            UpdateRule::TrustRegion(c) => c.validate()?,
         }
         if self.estimator.needs_value() {
             check_positive("value_learning_rate", self.value_learning_rate)?;
@@ -145,6 +213,9 @@ pub struct IterationLog {
     /// Mean squared error of the value baseline on this batch before it was refitted (`None`
     /// without a value baseline).
     pub value_mse: Option<f64>,
+    /// What a natural or trust-region step measured (KL, surrogate gain, backtracks, CG).
+    #[serde(flatten)]
+    pub step: StepLog,
     /// Seconds since training started.
     pub wall_s: f64,
 }
@@ -362,12 +433,19 @@ impl Reinforce {
     pub fn save(&self, path: &Path) -> Result<()> {
         let mut state = self.state.clone();
         state.wall_s = self.wall_s();
-        checkpoint::save(path, "reinforce", &state)
+        checkpoint::save(path, state.config.update.algorithm(), &state)
     }
 
-    /// Reads a checkpoint written by [`Reinforce::save`].
+    /// Reads a checkpoint written by [`Reinforce::save`] (of any of the loop's algorithms).
     pub fn resume(path: &Path) -> Result<Self> {
-        Self::from_state(checkpoint::load(path, "reinforce")?)
+        let (algorithm, _) = checkpoint::read(path)?;
+        let expected = ["reinforce", "npg", "trpo"];
+        let name = expected
+            .iter()
+            .find(|a| **a == algorithm)
+            .copied()
+            .unwrap_or("reinforce");
+        Self::from_state(checkpoint::load(path, name)?)
     }
 
     fn wall_s(&self) -> f64 {
@@ -421,10 +499,18 @@ impl Reinforce {
             return Err(non_finite("policy gradient"));
         }
 
-        // 3. Ascend: θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
-        let mut theta = s.policy.params();
+        // 3. Step. Chapter 1: ascend θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
+        //    Chapter 3: the natural gradient θ + α F⁻¹ĝ, or TRPO's trust-region step.
         let mut optimizer = s.optimizer.clone();
-        optimizer.step(&mut theta, &(-&grad));
+        let (theta, step) = match &s.config.update {
+            UpdateRule::Gradient => {
+                let mut theta = s.policy.params();
+                optimizer.step(&mut theta, &(-&grad));
+                (theta, StepLog::default())
+            }
+            UpdateRule::Natural(c) => natural_step(&s.policy, &batch, &grad, c)?,
+            UpdateRule::TrustRegion(c) => trust_region_step(&s.policy, &batch, &weights, &grad, c)?,
+        };
         if theta.iter().any(|p| !p.is_finite()) {
             return Err(non_finite("parameter"));
         }
@@ -463,6 +549,7 @@ impl Reinforce {
             entropy,
             loss,
             value_mse,
+            step,
             wall_s: s.wall_s + self.session_start.elapsed().as_secs_f64(),
         };
         s.logs.push(log);

@@ -1,0 +1,123 @@
+//! Benchmarks: wall-clock measurements, run by `rlbook bench` (never by tests, whose timing
+//! would be flaky). Each returns the lines of its table; some also write a figure.
+
+use std::path::Path;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::env::checker::random_action;
+use crate::env::{make, Action, ENV_NAMES};
+use crate::error::{Error, Result};
+use crate::nn::{Activation, Mlp};
+
+/// The benchmarks, with what they measure.
+pub const BENCHMARKS: &[(&str, &str)] = &[
+    ("envs", "environment steps per second, one env, random actions"),
+    ("mlp", "MLP forward + backward throughput (samples per second)"),
+    ("npg_solve", "natural-gradient direction: explicit Cholesky solve vs 10 CG iterations as d grows (writes bench_npg_solve.svg)"),
+];
+
+/// Runs one benchmark (or all) and returns the lines to print.
+pub fn run(name: Option<&str>, out_dir: &Path) -> Result<Vec<String>> {
+    if let Some(n) = name {
+        if !BENCHMARKS.iter().any(|(b, _)| *b == n) {
+            let names: Vec<&str> = BENCHMARKS.iter().map(|(b, _)| *b).collect();
+            return Err(Error::invalid(
+                "benchmark",
+                n,
+                format!("must be one of {}", names.join(", ")),
+            ));
+        }
+    }
+    let mut lines = Vec::new();
+    for (bench, _) in BENCHMARKS
+        .iter()
+        .filter(|(b, _)| name.is_none_or(|n| n == *b))
+    {
+        lines.extend(match *bench {
+            "envs" => env_steps()?,
+            "mlp" => mlp_throughput()?,
+            "npg_solve" => npg_solve(out_dir)?,
+            other => unreachable!("benchmark {other} is listed but has no runner"),
+        });
+    }
+    Ok(lines)
+}
+
+/// Steps per second of every registered env under random actions (actions drawn beforehand so
+/// that only the env is timed).
+pub fn env_steps() -> Result<Vec<String>> {
+    let mut lines = vec![
+        "| env | steps/s (one env, one core) |".to_string(),
+        "|---|---:|".to_string(),
+    ];
+    for (name, id) in ENV_NAMES {
+        let mut env = make(name)?;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+        let space = env.action_space();
+        let actions: Vec<Action> = (0..4096).map(|_| random_action(&space, &mut rng)).collect();
+        let mut obs = env.reset(Some(0));
+        let n = 2_000_000;
+        let start = Instant::now();
+        for t in 0..n {
+            let out = env.step_into(&actions[t % actions.len()], &mut obs)?;
+            if out.done() {
+                env.reset_into(None, &mut obs);
+            }
+        }
+        let rate = n as f64 / start.elapsed().as_secs_f64();
+        lines.push(format!("| {id} | {:.2e} |", rate));
+    }
+    Ok(lines)
+}
+
+/// Forward + backward of a 4-64-64-2 tanh MLP on batches of 512.
+pub fn mlp_throughput() -> Result<Vec<String>> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    let net = Mlp::new(
+        &[4, 64, 64, 2],
+        Activation::Tanh,
+        Activation::Identity,
+        1.0,
+        &mut rng,
+    )?;
+    let x = DMatrix::from_fn(4, 512, |i, j| ((i * 7 + j) % 13) as f64 / 13.0 - 0.5);
+    let dy = DMatrix::from_element(2, 512, 0.1);
+    let reps = 400;
+    let start = Instant::now();
+    for _ in 0..reps {
+        let cache = net.forward_cached(&x);
+        std::hint::black_box(net.backward(&cache, &dy));
+    }
+    let rate = (reps * 512) as f64 / start.elapsed().as_secs_f64();
+    Ok(vec![format!(
+        "MLP 4-64-64-2 tanh, batch 512: {rate:.3e} samples/s forward+backward"
+    )])
+}
+
+/// The explicit solve against conjugate gradient, with the figure.
+pub fn npg_solve(out_dir: &Path) -> Result<Vec<String>> {
+    let timings = crate::experiments::ch03::solve_timings(&[2, 4, 8, 16, 24, 32, 48])?;
+    let mut lines = vec![
+        "| parameters d | explicit solve (s) | 10 CG iterations (s) | ratio | relative gap |"
+            .to_string(),
+        "|---:|---:|---:|---:|---:|".to_string(),
+    ];
+    for t in &timings {
+        lines.push(format!(
+            "| {} | {:.4} | {:.4} | {:.1} | {:.1e} |",
+            t.d,
+            t.explicit_s,
+            t.cg_s,
+            t.explicit_s / t.cg_s,
+            t.relative_gap
+        ));
+    }
+    let path = out_dir.join("bench_npg_solve.svg");
+    crate::experiments::ch03::solve_timing_figure(&timings)?.save(&path)?;
+    lines.push(format!("wrote {}", path.display()));
+    Ok(lines)
+}

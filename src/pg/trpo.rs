@@ -1,0 +1,147 @@
+//! Lecture 1, part 3 — Trust Region Policy Optimization (Schulman et al. 2015).
+//!
+//! Three ideas on top of the natural gradient:
+//!
+//! 1. **on-policy updates → an importance-sampled surrogate**: the batch was drawn by `π_old`, so
+//!    `J` near `θ_old` is estimated by `L(θ) = (1/N) Σ_i Σ_t π_θ(a_t|s_t)/π_old(a_t|s_t) · A_t`,
+//!    whose gradient at `θ_old` is the policy gradient;
+//! 2. **huge matrix inversion → conjugate gradient**: `x ≈ F⁻¹ĝ` from a few (default 10)
+//!    Fisher-vector products ([`crate::pg::npg::gauss_newton_fvp`]);
+//! 3. **step size → backtracking line search**: start at the maximal step `t = √(2δ / xᵀFx)`
+//!    for which the quadratic model of the KL equals δ, and shrink by `β ∈ (0, 1)` until the
+//!    surrogate improves **and** the measured mean KL is at most δ. If no trial passes, the
+//!    parameters stay where they were.
+
+use nalgebra::DVector;
+
+use crate::error::{check_at_least, check_in_range, check_positive, Result};
+use crate::pg::npg::{batch_fvp, mean_kl, natural_direction, FisherForm, Solver, StepLog};
+use crate::policy::MlpPolicy;
+use crate::rollout::EpisodeBatch;
+
+/// TRPO's settings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrustRegionConfig {
+    /// The trust-region radius δ on the mean KL.
+    pub max_kl: f64,
+    /// Damping λ added to the Fisher matrix.
+    pub damping: f64,
+    /// Conjugate-gradient iterations.
+    pub cg_iterations: usize,
+    /// Shrink factor β of the line search.
+    pub backtrack_ratio: f64,
+    /// Trials after the full step before giving up.
+    pub max_backtracks: usize,
+    /// Which Fisher matrix.
+    pub fisher: FisherForm,
+}
+
+impl Default for TrustRegionConfig {
+    fn default() -> Self {
+        TrustRegionConfig {
+            max_kl: 0.01,
+            damping: 0.1,
+            cg_iterations: 10,
+            backtrack_ratio: 0.8,
+            max_backtracks: 10,
+            fisher: FisherForm::GaussNewton,
+        }
+    }
+}
+
+impl TrustRegionConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        check_positive("max_kl", self.max_kl)?;
+        check_in_range("damping", self.damping, 0.0, f64::MAX)?;
+        check_at_least("cg_iterations", self.cg_iterations, 1)?;
+        check_in_range("backtrack_ratio", self.backtrack_ratio, 1e-6, 1.0 - 1e-6)?;
+        Ok(())
+    }
+}
+
+// ANCHOR: surrogate
+/// The importance-sampled surrogate `L(θ) = (1/N) Σ_i Σ_t exp(log π_θ(a_t|s_t) − log π_old(a_t|s_t)) w_t`,
+/// given `log π_old` of the batch's actions.
+pub fn surrogate(
+    policy: &MlpPolicy,
+    batch: &EpisodeBatch,
+    old_log_probs: &[f64],
+    weights: &[f64],
+) -> f64 {
+    let dists = policy.dists(&batch.obs_matrix());
+    let actions = batch.actions();
+    let total: f64 = dists
+        .iter()
+        .zip(&actions)
+        .zip(old_log_probs.iter().zip(weights))
+        .map(|((d, a), (old, w))| (d.log_prob(a) - old).exp() * w)
+        .sum();
+    total / batch.n_episodes() as f64
+}
+// ANCHOR_END: surrogate
+
+// ANCHOR: trust_region_step
+/// One TRPO step from the policy's current θ: CG for `x ≈ F⁻¹ĝ`, the maximal step, then the
+/// backtracking line search. Returns the accepted θ (or the old θ if every trial failed) and the
+/// step's log (`kl` and `surrogate_gain` of the accepted step; 0 for a rejected search).
+pub fn trust_region_step(
+    policy: &MlpPolicy,
+    batch: &EpisodeBatch,
+    weights: &[f64],
+    grad: &DVector<f64>,
+    config: &TrustRegionConfig,
+) -> Result<(DVector<f64>, StepLog)> {
+    let obs = batch.obs_matrix();
+    let old_dists = policy.dists(&obs);
+    let old_log_probs: Vec<f64> = old_dists
+        .iter()
+        .zip(batch.actions())
+        .map(|(d, a)| d.log_prob(&a))
+        .collect();
+    let theta_old = policy.params();
+    let l_old = surrogate(policy, batch, &old_log_probs, weights);
+
+    // 2. Conjugate gradient on Fisher-vector products.
+    let fvp = batch_fvp(policy, batch, config.fisher);
+    let solver = Solver::ConjugateGradient {
+        iterations: config.cg_iterations,
+    };
+    let (x, cg_iterations, cg_residual) = natural_direction(&*fvp, grad, solver, config.damping)?;
+
+    // 3. The maximal step ½ (t x)ᵀ F (t x) = δ, then backtracking.
+    let xfx = x.dot(&(fvp(&x) + &x * config.damping));
+    let full_step = if xfx > 0.0 {
+        x * (2.0 * config.max_kl / xfx).sqrt()
+    } else {
+        x * 0.0
+    };
+    let mut trial = policy.clone();
+    for k in 0..=config.max_backtracks {
+        let theta = &theta_old + &full_step * config.backtrack_ratio.powi(k as i32);
+        trial.set_params(&theta)?;
+        let gain = surrogate(&trial, batch, &old_log_probs, weights) - l_old;
+        let kl = mean_kl(&old_dists, &trial, &obs);
+        if kl <= config.max_kl && gain > 0.0 {
+            let log = StepLog {
+                kl: Some(kl),
+                surrogate_gain: Some(gain),
+                backtracks: Some(k),
+                cg_residual: Some(cg_residual),
+                cg_iterations: Some(cg_iterations),
+                accepted: Some(true),
+            };
+            return Ok((theta, log));
+        }
+    }
+    let log = StepLog {
+        kl: Some(0.0),
+        surrogate_gain: Some(0.0),
+        backtracks: Some(config.max_backtracks),
+        cg_residual: Some(cg_residual),
+        cg_iterations: Some(cg_iterations),
+        accepted: Some(false),
+    };
+    Ok((theta_old, log))
+}
+// ANCHOR_END: trust_region_step
