@@ -317,6 +317,7 @@ pub fn expected_return(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<f64> {
     Ok(mdp.initial().iter().zip(v.iter()).map(|(p, x)| p * x).sum())
 }
 
+// ANCHOR: state_visitation
 /// The expected number of (discounted) visits of each state from the initial distribution,
 ///
 /// ```text
@@ -345,7 +346,9 @@ pub fn state_visitation(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<DVector<f6
     }
     Ok(eta)
 }
+// ANCHOR_END: state_visitation
 
+// ANCHOR: logit_gradient
 /// The policy gradient theorem for softmax logits: with `π(·|s) = softmax(z_s)`,
 ///
 /// ```text
@@ -361,6 +364,7 @@ pub fn logit_gradient(mdp: &FiniteMdp, pi: &DMatrix<f64>) -> Result<DMatrix<f64>
         eta[s] * pi[(s, a)] * (q[(s, a)] - v[s])
     }))
 }
+// ANCHOR_END: logit_gradient
 
 /// The policy table `π(a|s)` of a categorical policy on a featurized finite MDP: row `s` is
 /// `π(·|φ(s))`.
@@ -386,6 +390,7 @@ pub fn policy_table(policy: &MlpPolicy, env: &Featurized) -> Result<DMatrix<f64>
     Ok(pi)
 }
 
+// ANCHOR: policy_gradient_exact
 /// The exact objective and gradient of a categorical [`MlpPolicy`] on a featurized finite MDP:
 /// `J(θ) = Σ_s ν(s) V_π(s)` and
 ///
@@ -403,6 +408,7 @@ pub fn policy_gradient_exact(policy: &MlpPolicy, env: &Featurized) -> Result<(f6
     let grad = policy.backprop_dist_grads(&phi, |s, _| dz.row(s).iter().copied().collect());
     Ok((j, grad))
 }
+// ANCHOR_END: policy_gradient_exact
 
 /// Errors unless every state reaches a terminal state with positive probability under `P_π`
 /// (backward search from the terminal states).

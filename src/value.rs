@@ -44,6 +44,7 @@ impl ValueFunction {
         self.net.forward(obs).row(0).iter().copied().collect()
     }
 
+    // ANCHOR: fit
     /// `iterations` full-batch steps on the regression loss
     /// `L(φ) = (1/2n) Σ_i (V_φ(s_i) − G_i)²`, whose gradient is
     /// `(1/n) Σ_i (V_φ(s_i) − G_i) ∇_φ V_φ(s_i)`. Returns the mean squared error before the first
@@ -73,6 +74,7 @@ impl ValueFunction {
         }
         Ok(first_mse)
     }
+    // ANCHOR_END: fit
 
     /// The flat parameters φ.
     pub fn params(&self) -> DVector<f64> {
