@@ -153,6 +153,10 @@ fn every_accepted_trpo_step_respects_the_trust_region() {
             iterations: 12,
             ..ReinforceConfig::trpo(env)
         };
+        let max_kl = match config.update {
+            rlbook::pg::reinforce::UpdateRule::TrustRegion(c) => c.max_kl,
+            _ => unreachable!("the TRPO preset uses the trust-region rule"),
+        };
         let mut agent = Reinforce::new(&config).unwrap();
         let mut accepted = 0;
         while !agent.is_done() {
@@ -162,7 +166,11 @@ fn every_accepted_trpo_step_respects_the_trust_region() {
             let gain = log.step.surrogate_gain.unwrap();
             if log.step.accepted == Some(true) {
                 accepted += 1;
-                assert!(kl <= 0.01, "{env} iteration {}: KL {kl}", log.iteration);
+                assert!(
+                    kl <= max_kl,
+                    "{env} iteration {}: KL {kl} > δ = {max_kl}",
+                    log.iteration
+                );
                 assert!(gain > 0.0, "{env} iteration {}: gain {gain}", log.iteration);
                 assert!(agent.state.policy.params() != before);
             } else {
