@@ -9,6 +9,8 @@
 //! GAE and PPO follow in a later chapter.
 
 pub mod estimators;
+pub mod gae;
 pub mod npg;
+pub mod ppo;
 pub mod reinforce;
 pub mod trpo;

@@ -1,0 +1,200 @@
+//! Chapter 4 (in progress) — GAE and PPO's clipped objective. The lecture's claims, checked:
+//!
+//! - GAE with λ = 0 is the one-step TD error and with λ = 1 the discounted Monte-Carlo return
+//!   minus V; for every λ it equals the direct O(T²) geometric mixture of k-step estimators;
+//! - a terminated episode does not bootstrap, a truncated one bootstraps from V(final obs), and
+//!   the trace never crosses an episode boundary;
+//! - the clipped surrogate's gradient is zero for a sample whose ratio is already outside
+//!   [1 − ε, 1 + ε] in the direction of its advantage.
+
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rlbook::pg::gae::gae;
+use rlbook::pg::ppo::{clipped_loss_and_grad, value_loss_and_grad};
+
+/// A random rollout of `n` steps with episode ends (some terminated, some truncated).
+struct Rollout {
+    rewards: Vec<f64>,
+    values: Vec<f64>,
+    next_values: Vec<f64>,
+    ends: Vec<bool>,
+    terminated: Vec<bool>,
+}
+
+fn rollout(n: usize, seed: u64) -> Rollout {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let values: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let rewards: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut ends = vec![false; n];
+    let mut terminated = vec![false; n];
+    let mut next_values = vec![0.0; n];
+    for t in 0..n {
+        let u: f64 = rng.random();
+        if u < 0.1 {
+            ends[t] = true;
+            terminated[t] = true;
+            next_values[t] = 0.0;
+        } else if u < 0.15 {
+            ends[t] = true;
+            next_values[t] = rng.random_range(-1.0..1.0); // V(final observation)
+        } else {
+            next_values[t] = if t + 1 < n {
+                values[t + 1]
+            } else {
+                rng.random_range(-1.0..1.0)
+            };
+        }
+    }
+    Rollout {
+        rewards,
+        values,
+        next_values,
+        ends,
+        terminated,
+    }
+}
+
+/// The k-step estimator at t: Σ_{l<k} γˡ r_{t+l} + γᵏ V(s_{t+k}) − V(s_t), stopping (with its
+/// bootstrap value) at the end of the episode or of the rollout.
+fn k_step(r: &Rollout, t: usize, k: usize, gamma: f64) -> f64 {
+    let mut total = 0.0;
+    let mut discount = 1.0;
+    for l in 0..k {
+        let s = t + l;
+        total += discount * r.rewards[s];
+        discount *= gamma;
+        if r.ends[s] || s + 1 == r.rewards.len() || l + 1 == k {
+            return total + discount * r.next_values[s] - r.values[t];
+        }
+    }
+    unreachable!("the loop returns at l = k − 1")
+}
+
+/// The steps left until the episode or the rollout ends, counting t itself.
+fn horizon(r: &Rollout, t: usize) -> usize {
+    (t..r.rewards.len())
+        .find(|&s| r.ends[s])
+        .map_or(r.rewards.len() - t, |s| s - t + 1)
+}
+
+#[test]
+fn lambda_zero_is_the_td_error() {
+    let r = rollout(200, 1);
+    let (adv, ret) = gae(&r.rewards, &r.values, &r.next_values, &r.ends, 0.97, 0.0);
+    for t in 0..200 {
+        let td = r.rewards[t] + 0.97 * r.next_values[t] - r.values[t];
+        assert!((adv[t] - td).abs() < 1e-12);
+        assert!((ret[t] - (adv[t] + r.values[t])).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn lambda_one_is_the_monte_carlo_return_minus_v() {
+    let r = rollout(200, 2);
+    let gamma = 0.97;
+    let (adv, _) = gae(&r.rewards, &r.values, &r.next_values, &r.ends, gamma, 1.0);
+    for t in 0..200 {
+        let h = horizon(&r, t);
+        let mut mc = 0.0;
+        for l in 0..h {
+            mc += gamma.powi(l as i32) * r.rewards[t + l];
+        }
+        // Bootstrapped only where the episode did not terminate (truncation or rollout end).
+        mc += gamma.powi(h as i32) * r.next_values[t + h - 1];
+        if r.terminated[t + h - 1] {
+            assert_eq!(r.next_values[t + h - 1], 0.0);
+        }
+        assert!((adv[t] - (mc - r.values[t])).abs() < 1e-10, "t = {t}");
+    }
+}
+
+#[test]
+fn every_lambda_is_the_geometric_mixture_of_k_step_estimators() {
+    let r = rollout(120, 3);
+    let gamma = 0.95;
+    for lambda in [0.0, 0.3, 0.8, 0.95, 1.0] {
+        let (adv, _) = gae(
+            &r.rewards,
+            &r.values,
+            &r.next_values,
+            &r.ends,
+            gamma,
+            lambda,
+        );
+        for t in 0..120 {
+            // (1 − λ) Σ_{k<h} λ^{k−1} Â⁽ᵏ⁾ + λ^{h−1} Â⁽ʰ⁾: the weights of the estimators that
+            // reach past the boundary all fall on the longest one.
+            let h = horizon(&r, t);
+            let mut mix = 0.0;
+            for k in 1..h {
+                mix += (1.0 - lambda) * lambda.powi(k as i32 - 1) * k_step(&r, t, k, gamma);
+            }
+            mix += lambda.powi(h as i32 - 1) * k_step(&r, t, h, gamma);
+            assert!(
+                (adv[t] - mix).abs() < 1e-10,
+                "λ = {lambda}, t = {t}: {} vs {mix}",
+                adv[t]
+            );
+        }
+    }
+}
+
+#[test]
+fn truncation_bootstraps_and_termination_does_not() {
+    // One step, reward 1, V(s) = 0: terminated gives 1, truncated gives 1 + γ V(final) = 1 + γ·5.
+    let (a, _) = gae(&[1.0], &[0.0], &[0.0], &[true], 0.9, 0.95);
+    assert_eq!(a[0], 1.0);
+    let (a, _) = gae(&[1.0], &[0.0], &[5.0], &[true], 0.9, 0.95);
+    assert!((a[0] - 5.5).abs() < 1e-12);
+    // The trace stops at a boundary: the first episode's advantage ignores the second's rewards.
+    let (a, _) = gae(
+        &[0.0, 100.0],
+        &[0.0, 0.0],
+        &[0.0, 0.0],
+        &[true, true],
+        0.9,
+        1.0,
+    );
+    assert_eq!(a[0], 0.0);
+}
+
+#[test]
+fn clipped_objective_has_zero_gradient_outside_the_clip_range() {
+    let eps = 0.2;
+    for (ratio, adv, zero) in [
+        (1.5, 1.0, true),   // A > 0, ratio above 1 + ε: clipped, no push
+        (1.1, 1.0, false),  // inside the range
+        (0.5, 1.0, false),  // A > 0 but ratio below 1 − ε: the unclipped term is the min, push
+        (0.5, -1.0, true),  // A < 0, ratio below 1 − ε: clipped
+        (1.5, -1.0, false), // A < 0, ratio above: the objective still pulls it back
+        (0.9, -1.0, false),
+    ] {
+        let (loss, grad) = clipped_loss_and_grad(ratio, adv, eps);
+        assert_eq!(grad == 0.0, zero, "ratio {ratio}, A {adv}");
+        // The loss is −min(rA, clip(r)A) and, where not clipped, its derivative in log π is −rA.
+        let expected = -(ratio * adv).min(ratio.clamp(1.0 - eps, 1.0 + eps) * adv);
+        assert!((loss - expected).abs() < 1e-15);
+        if !zero {
+            assert!((grad + ratio * adv).abs() < 1e-15);
+        }
+    }
+    // Finite differences in log π agree everywhere off the kinks.
+    for &(ratio, adv) in &[(1.5, 1.0), (1.05, 1.0), (0.7, -2.0), (1.3, -0.5)] {
+        let h = 1e-7;
+        let f = |lr: f64| clipped_loss_and_grad(lr.exp(), adv, eps).0;
+        let fd = (f(f64::ln(ratio) + h) - f(f64::ln(ratio) - h)) / (2.0 * h);
+        assert!((fd - clipped_loss_and_grad(ratio, adv, eps).1).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn clipped_value_loss_stops_pushing_past_the_clip() {
+    // V moved beyond V_old + ε: the clipped term, fixed at V_old + ε, is the larger one and does
+    // not depend on V, so the loss stops pulling.
+    let (_, g) = value_loss_and_grad(1.0, 0.0, 3.0, Some(0.2));
+    assert_eq!(g, 0.0);
+    let (l, g) = value_loss_and_grad(0.1, 0.0, 3.0, Some(0.2));
+    assert!((l - 0.5 * 2.9f64.powi(2)).abs() < 1e-12 && (g + 2.9).abs() < 1e-12);
+    let (_, g) = value_loss_and_grad(1.0, 0.0, 3.0, None);
+    assert_eq!(g, -2.0);
+}
