@@ -449,7 +449,7 @@ pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<P
             .as_ref()
             .map_or_else(|| now.clone(), |n| n.apply(&now));
         let bootstrap = value.predict(&now);
-        for e in 0..n_envs {
+        for (e, last_value) in bootstrap.iter().enumerate() {
             for t in 0..n_steps {
                 let k = e * n_steps + t;
                 next_values[k] = if terminated[k] {
@@ -457,7 +457,7 @@ pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<P
                 } else if t + 1 < n_steps {
                     values[k + 1]
                 } else {
-                    bootstrap[e]
+                    *last_value
                 };
             }
         }
