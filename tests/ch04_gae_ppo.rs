@@ -93,7 +93,7 @@ fn lambda_one_is_the_monte_carlo_return_minus_v() {
     let r = rollout(200, 2);
     let gamma = 0.97;
     let (adv, _) = gae(&r.rewards, &r.values, &r.next_values, &r.ends, gamma, 1.0);
-    for t in 0..200 {
+    for (t, a) in adv.iter().enumerate() {
         let h = horizon(&r, t);
         let mut mc = 0.0;
         for l in 0..h {
@@ -104,7 +104,7 @@ fn lambda_one_is_the_monte_carlo_return_minus_v() {
         if r.terminated[t + h - 1] {
             assert_eq!(r.next_values[t + h - 1], 0.0);
         }
-        assert!((adv[t] - (mc - r.values[t])).abs() < 1e-10, "t = {t}");
+        assert!((a - (mc - r.values[t])).abs() < 1e-10, "t = {t}");
     }
 }
 
@@ -121,7 +121,7 @@ fn every_lambda_is_the_geometric_mixture_of_k_step_estimators() {
             gamma,
             lambda,
         );
-        for t in 0..120 {
+        for (t, a) in adv.iter().enumerate() {
             // (1 − λ) Σ_{k<h} λ^{k−1} Â⁽ᵏ⁾ + λ^{h−1} Â⁽ʰ⁾: the weights of the estimators that
             // reach past the boundary all fall on the longest one.
             let h = horizon(&r, t);
