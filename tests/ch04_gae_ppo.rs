@@ -131,9 +131,8 @@ fn every_lambda_is_the_geometric_mixture_of_k_step_estimators() {
             }
             mix += lambda.powi(h as i32 - 1) * k_step(&r, t, h, gamma);
             assert!(
-                (adv[t] - mix).abs() < 1e-10,
-                "λ = {lambda}, t = {t}: {} vs {mix}",
-                adv[t]
+                (a - mix).abs() < 1e-10,
+                "λ = {lambda}, t = {t}: {a} vs {mix}"
             );
         }
     }
