@@ -13,6 +13,8 @@
 //! Later chapters (baselines, NPG, TRPO, GAE, PPO, Dyna, VAML, IterVAML, PAML) join this tree in
 //! lecture order as they are written.
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod checkpoint;
 pub mod dist;
