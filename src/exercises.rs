@@ -55,17 +55,8 @@ pub fn check_discounted_return(student: impl Fn(&[f64], f64) -> f64) -> CheckRep
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2024);
     let cases = 200;
     for case in 0..cases {
-        let len = if case == 0 {
-            0
-        } else {
-            rng.random_range(1..=50)
-        };
-        let rewards: Vec<f64> = (0..len).map(|_| rng.random_range(-2.0..2.0)).collect();
-        let gamma = match case % 4 {
-            0 => 1.0,
-            1 => 0.0,
-            _ => rng.random_range(0.5..1.0),
-        };
+        let (rewards, gamma) = random_rewards(&mut rng, case);
+        let len = rewards.len();
         let expected = discounted_return(&rewards, gamma);
         let got = student(&rewards, gamma);
         // Written so that a NaN answer counts as a disagreement.
@@ -91,6 +82,8 @@ pub fn check_discounted_return(student: impl Fn(&[f64], f64) -> f64) -> CheckRep
     }
 }
 
+/// A random test episode for case `case`: the first is empty; lengths 1–50; rewards in
+/// `[−2, 2)`; `γ` cycles through 1, 0 and two draws from `[0.5, 1)`.
 fn random_rewards(rng: &mut Xoshiro256PlusPlus, case: usize) -> (Vec<f64>, f64) {
     let len = if case == 0 {
         0

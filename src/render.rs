@@ -128,17 +128,7 @@ pub fn episode_gif(env_id: &str, states: &[Vec<f64>], frame_ms: u32, path: &Path
             "need at least one state to render",
         ));
     }
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::invalid("render path", path.display(), "must name a file"))?;
-    let tmp = path.with_file_name(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = crate::io::temp_path_for(path)?;
     let result = (|| {
         let root = BitMapBackend::gif(&tmp, FRAME_SIZE, frame_ms)
             .map_err(|e| render_err(path, e))?

@@ -21,14 +21,8 @@ use crate::rollout::{collect_episodes, EpisodeBatch};
 use crate::value::ValueFunction;
 
 /// The estimators the chapter compares, in its order.
-pub const COMPARED: [Estimator; 6] = [
-    Estimator::TotalReturn,
-    Estimator::MeanBaseline,
-    Estimator::OptimalBaseline,
-    Estimator::RewardToGo,
-    Estimator::TimeBaseline,
-    Estimator::ValueBaseline,
-];
+/// (All of them but `Advantage`, which is biased for `γ < 1` and belongs to chapter 3.)
+pub const COMPARED: &[Estimator] = Estimator::ALL.split_at(6).0;
 
 /// A random finite-horizon MDP for measuring estimators: `layers` layers of `width` states,
 /// every episode starting in state 0 of layer 0 and moving one layer per step (random transitions
