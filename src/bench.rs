@@ -18,6 +18,7 @@ pub const BENCHMARKS: &[(&str, &str)] = &[
     ("envs", "environment steps per second, one env, random actions"),
     ("mlp", "MLP forward + backward throughput (samples per second)"),
     ("npg_solve", "natural-gradient direction: explicit Cholesky solve vs 10 CG iterations as d grows (writes bench_npg_solve.svg)"),
+    ("ppo", "end-to-end PPO: CartPole-v1 with CleanRL's configuration (500k steps) and Pendulum-v1 (100k steps), 5 seeds each"),
 ];
 
 /// Runs one benchmark (or all) and returns the lines to print.
@@ -41,6 +42,7 @@ pub fn run(name: Option<&str>, out_dir: &Path) -> Result<Vec<String>> {
             "envs" => env_steps()?,
             "mlp" => mlp_throughput()?,
             "npg_solve" => npg_solve(out_dir)?,
+            "ppo" => ppo_end_to_end()?,
             other => unreachable!("benchmark {other} is listed but has no runner"),
         });
     }
@@ -119,5 +121,43 @@ pub fn npg_solve(out_dir: &Path) -> Result<Vec<String>> {
     let path = out_dir.join("bench_npg_solve.svg");
     crate::experiments::ch03::solve_timing_figure(&timings)?.save(&path)?;
     lines.push(format!("wrote {}", path.display()));
+    Ok(lines)
+}
+
+/// PPO end to end: wall time, steps per second and final return (mean of the last 5 updates'
+/// finished episodes) per seed, for CartPole-v1 (CleanRL's configuration) and Pendulum-v1.
+pub fn ppo_end_to_end() -> Result<Vec<String>> {
+    use crate::pg::ppo::{train, PpoConfig};
+    let mut lines = vec![
+        "| task | seed | wall (s) | steps/s | final return |".to_string(),
+        "|---|---:|---:|---:|---:|".to_string(),
+    ];
+    for (task, base) in [
+        ("CartPole-v1, 500k steps", PpoConfig::default()),
+        ("Pendulum-v1, 100k steps", PpoConfig::pendulum()),
+    ] {
+        for seed in 1..=5 {
+            let config = PpoConfig {
+                seed,
+                ..base.clone()
+            };
+            let start = Instant::now();
+            let run = train(&config, &mut |_| {})?;
+            let wall = start.elapsed().as_secs_f64();
+            let finished: Vec<f64> = run
+                .logs
+                .iter()
+                .map(|l| l.mean_return)
+                .filter(|r| r.is_finite())
+                .collect();
+            let last: Vec<f64> = finished.iter().rev().take(5).copied().collect();
+            let final_return = last.iter().sum::<f64>() / last.len().max(1) as f64;
+            let steps = run.logs.last().map_or(0, |l| l.env_steps);
+            lines.push(format!(
+                "| {task} | {seed} | {wall:.1} | {:.3e} | {final_return:.1} |",
+                steps as f64 / wall
+            ));
+        }
+    }
     Ok(lines)
 }

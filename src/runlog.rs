@@ -52,6 +52,45 @@ impl MetricsRow for crate::pg::reinforce::IterationLog {
     }
 }
 
+impl MetricsRow for crate::pg::ppo::PpoLog {
+    fn header() -> &'static [&'static str] {
+        &[
+            "iteration",
+            "env_steps",
+            "mean_return",
+            "mean_length",
+            "learning_rate",
+            "policy_loss",
+            "value_loss",
+            "entropy",
+            "old_approx_kl",
+            "approx_kl",
+            "clip_fraction",
+            "explained_variance",
+            "epochs",
+            "wall_s",
+        ]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.env_steps as f64,
+            self.mean_return,
+            self.mean_length,
+            self.learning_rate,
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.old_approx_kl,
+            self.approx_kl,
+            self.clip_fraction,
+            self.explained_variance,
+            self.epochs as f64,
+            self.wall_s,
+        ]
+    }
+}
+
 /// The CSV text of `rows` with a header line; floats are written round-trip exact.
 pub fn metrics_csv<T: MetricsRow>(rows: &[T]) -> String {
     let mut csv = T::header().join(",");

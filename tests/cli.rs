@@ -413,3 +413,38 @@ fn plot_overlays_seeds_as_a_band() {
     assert!(text.contains("<polygon"));
     let _ = std::fs::remove_dir_all(base);
 }
+
+#[test]
+fn train_ppo_writes_its_diagnostics() {
+    let out = temp_dir("ppo");
+    let o = rlbook(&[
+        "train",
+        "ppo",
+        "--steps",
+        "1536",
+        "--seed",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for column in [
+        "approx_kl",
+        "old_approx_kl",
+        "clip_fraction",
+        "explained_variance",
+        "value_loss",
+    ] {
+        assert!(header.contains(column), "{header}");
+    }
+    assert_eq!(
+        csv.lines().count(),
+        1 + 3,
+        "1536 steps = 3 updates of 4 × 128"
+    );
+    let o = rlbook(&["train", "ppo", "--resume", out.to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("do not checkpoint yet"));
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -18,6 +18,7 @@ use rlbook::error::{check_at_least, Error, Result};
 use rlbook::optim::OptimizerKind;
 use rlbook::pg::estimators::Estimator;
 use rlbook::pg::npg::NaturalStep;
+use rlbook::pg::ppo::PpoConfig;
 use rlbook::pg::reinforce::{Reinforce, ReinforceConfig, UpdateRule};
 use rlbook::rollout::evaluate;
 use rlbook::runlog::{plot_runs, write_run, RunLog};
@@ -113,6 +114,8 @@ enum Algorithm {
     Npg,
     /// Trust Region Policy Optimization (chapter 3).
     Trpo,
+    /// Proximal Policy Optimization with CleanRL's defaults (chapter 4, in progress).
+    Ppo,
 }
 
 #[derive(clap::Args)]
@@ -306,15 +309,16 @@ fn progress_bar(total: u64) -> ProgressBar {
 fn train(args: TrainArgs) -> Result<()> {
     check_at_least("checkpoint_every", args.checkpoint_every, 1)?;
     match args.algorithm {
+        Algorithm::Ppo => train_ppo(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
             let (mut agent, out) = match &args.resume {
                 Some(dir) => resume_reinforce(&args, dir)?,
                 None => {
                     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
                     let mut defaults = match args.algorithm {
-                        Algorithm::Reinforce => ReinforceConfig::default(),
                         Algorithm::Npg => ReinforceConfig::npg(&env_name),
                         Algorithm::Trpo => ReinforceConfig::trpo(&env_name),
+                        _ => ReinforceConfig::default(),
                     };
                     if let Some(max_kl) = args.max_kl {
                         match &mut defaults.update {
@@ -374,6 +378,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     Algorithm::Reinforce => "reinforce",
                     Algorithm::Npg => "npg",
                     Algorithm::Trpo => "trpo",
+                    Algorithm::Ppo => "ppo",
                 };
                 if algorithm != named {
                     return Err(Error::invalid(
@@ -413,6 +418,92 @@ fn train(args: TrainArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// PPO: CleanRL's configuration (the rl-zoo-style one on Pendulum), `--steps` total steps.
+/// Writes metrics.csv and summary.json; PPO runs do not checkpoint yet.
+fn train_ppo(args: &TrainArgs) -> Result<()> {
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "ppo",
+            "PPO runs do not checkpoint yet; resume works for reinforce, npg and trpo",
+        ));
+    }
+    for (flag, given) in [
+        ("--iters", args.iters.is_some()),
+        ("--episodes", args.episodes.is_some()),
+        ("--estimator", args.estimator.is_some()),
+        ("--optimizer", args.optimizer.is_some()),
+        ("--value-lr", args.value_lr.is_some()),
+        ("--value-iters", args.value_iters.is_some()),
+        ("--max-kl", args.max_kl.is_some()),
+    ] {
+        if given {
+            return Err(Error::invalid(
+                flag,
+                "given",
+                "does not apply to ppo (use --steps, --lr, --gamma, --hidden)",
+            ));
+        }
+    }
+    let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
+    let pendulum = env_name.eq_ignore_ascii_case("pendulum") || env_name == "Pendulum-v1";
+    let defaults = if pendulum {
+        PpoConfig::pendulum()
+    } else {
+        PpoConfig::default()
+    };
+    let config = PpoConfig {
+        env: env_name,
+        seed: args.seed.unwrap_or(defaults.seed),
+        total_steps: args.steps.unwrap_or(defaults.total_steps),
+        learning_rate: args.lr.unwrap_or(defaults.learning_rate),
+        gamma: args.gamma.unwrap_or(defaults.gamma),
+        hidden: args.hidden.clone().unwrap_or(defaults.hidden.clone()),
+        ..defaults
+    };
+    config.validate()?;
+    env::make(&config.env)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let bar = progress_bar(config.total_steps as u64);
+    let run = rlbook::pg::ppo::train(&config, &mut |log| {
+        bar.set_position(log.env_steps as u64);
+        bar.set_message(format!("return {:.1}", log.mean_return));
+    })?;
+    bar.finish_and_clear();
+    let finished: Vec<f64> = run
+        .logs
+        .iter()
+        .map(|l| l.mean_return)
+        .filter(|r| r.is_finite())
+        .collect();
+    let final_return =
+        finished.iter().rev().take(5).sum::<f64>() / finished.len().clamp(1, 5) as f64;
+    let last = run
+        .logs
+        .last()
+        .expect("validate guarantees at least one update");
+    write_run(
+        &out,
+        "ppo",
+        &run.logs,
+        &run.config,
+        final_return,
+        last.env_steps,
+        last.wall_s,
+    )?;
+    println!(
+        "ppo on {}: final mean return {final_return:.1} after {} env steps in {:.1} s -> {}",
+        run.config.env,
+        last.env_steps,
+        last.wall_s,
+        out.display()
+    );
+    Ok(())
 }
 
 /// Loads the run in `dir`; only the budget (--iters, --steps) and --out may change.
