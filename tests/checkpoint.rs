@@ -116,19 +116,11 @@ fn the_same_seed_gives_the_same_run_and_another_seed_another() {
     assert_ne!(run(7).1, run(8).1);
 }
 
-fn cli_train(out: &std::path::Path, threads: &str) {
+fn cli_train(out: &std::path::Path, threads: &str, args: &[&str]) {
     let status = Command::new(env!("CARGO_BIN_EXE_rlbook"))
-        .args([
-            "train",
-            "reinforce",
-            "--iters",
-            "8",
-            "--episodes",
-            "5",
-            "--seed",
-            "5",
-            "--out",
-        ])
+        .arg("train")
+        .args(args)
+        .arg("--out")
         .arg(out)
         .env("RAYON_NUM_THREADS", threads)
         .status()
@@ -153,14 +145,36 @@ fn checkpoint_params(dir: &std::path::Path) -> serde_json::Value {
 
 #[test]
 fn thread_count_does_not_change_results() {
-    let one = temp_dir("threads1");
-    let two = temp_dir("threads2");
-    cli_train(&one, "1");
-    cli_train(&two, "2");
-    assert_eq!(metrics_without_wall(&one), metrics_without_wall(&two));
-    assert_eq!(checkpoint_params(&one), checkpoint_params(&two));
-    let _ = std::fs::remove_dir_all(one);
-    let _ = std::fs::remove_dir_all(two);
+    let runs: [&[&str]; 4] = [
+        &[
+            "reinforce",
+            "--iters",
+            "8",
+            "--episodes",
+            "5",
+            "--seed",
+            "5",
+        ],
+        &["npg", "--iters", "3", "--seed", "5"],
+        &["trpo", "--env", "pendulum", "--iters", "3", "--seed", "5"],
+        &["ppo", "--steps", "1536", "--seed", "5"],
+    ];
+    for (k, args) in runs.iter().enumerate() {
+        let one = temp_dir(&format!("threads1-{k}"));
+        let two = temp_dir(&format!("threads2-{k}"));
+        cli_train(&one, "1", args);
+        cli_train(&two, "2", args);
+        assert_eq!(
+            metrics_without_wall(&one),
+            metrics_without_wall(&two),
+            "{args:?}"
+        );
+        if args[0] != "ppo" {
+            assert_eq!(checkpoint_params(&one), checkpoint_params(&two), "{args:?}");
+        }
+        let _ = std::fs::remove_dir_all(one);
+        let _ = std::fs::remove_dir_all(two);
+    }
 }
 
 #[test]
