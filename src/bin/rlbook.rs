@@ -104,7 +104,19 @@ enum Command {
         /// List the figures instead of making them.
         #[arg(long)]
         list: bool,
+        /// Only the figures of this cost (light: what CI remakes; heavy: the long training runs).
+        #[arg(long, value_enum, conflicts_with = "name")]
+        cost: Option<FigureCost>,
     },
+}
+
+/// The `--cost` of `rlbook figures`.
+#[derive(Clone, Copy, ValueEnum)]
+enum FigureCost {
+    /// Figures that take seconds to a minute or two: CI remakes them on every run.
+    Light,
+    /// Figures made of many long training runs: remade on demand and committed.
+    Heavy,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -334,14 +346,31 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }
-        Command::Figures { name, out, list } => {
+        Command::Figures {
+            name,
+            out,
+            list,
+            cost,
+        } => {
+            use rlbook::experiments::{make_figures, Cost, Selection, FIGURES};
             if list {
-                for (f, what, _) in rlbook::experiments::FIGURES {
-                    println!("{f:<24} {what}");
+                for f in FIGURES {
+                    let tag = if f.cost == Cost::Heavy {
+                        " [heavy]"
+                    } else {
+                        ""
+                    };
+                    println!("{:<24} {}{tag}", f.name, f.about);
                 }
                 return Ok(());
             }
-            for path in rlbook::experiments::make_figures(name.as_deref(), &out)? {
+            let selection = match (name.as_deref(), cost) {
+                (Some(n), _) => Selection::Named(n),
+                (None, Some(FigureCost::Light)) => Selection::Cost(Cost::Light),
+                (None, Some(FigureCost::Heavy)) => Selection::Cost(Cost::Heavy),
+                (None, None) => Selection::All,
+            };
+            for path in make_figures(selection, &out)? {
                 println!("wrote {}", path.display());
             }
             Ok(())

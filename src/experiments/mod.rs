@@ -19,87 +19,134 @@ use crate::pg::estimators::Estimator;
 /// A figure generator: writes its files into the folder and returns their paths.
 type Generator = fn(&Path) -> Result<Vec<PathBuf>>;
 
-/// The figures `rlbook figures` knows: name, description, generator.
-pub const FIGURES: &[(&str, &str, Generator)] = &[
-    (
-        "reinforce_cartpole",
-        "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
-        reinforce_cartpole,
-    ),
-    (
-        "variance_finite_mdp",
-        "Ch. 2: bias and variance of every estimator against the exact gradient on a finite MDP (and with rewards shifted by 10)",
-        variance_finite_mdp,
-    ),
-    (
-        "variance_cartpole",
-        "Ch. 2: variance of every estimator on CartPole-v1 at a fixed policy",
-        variance_cartpole,
-    ),
-    (
-        "short_corridor",
-        "Ch. 2: Sutton & Barto's short corridor: the exact value curve, Figures 13.1 and 13.2 from 100 runs × 1000 episodes",
-        short_corridor,
-    ),
-    (
-        "cartpole_estimators",
-        "Ch. 2: total return vs reward-to-go vs learned baseline on CartPole-v1, 5 seeds, equal step budget",
-        cartpole_estimators,
-    ),
-    (
-        "npg_covariance",
-        "Ch. 3: vanilla vs natural steps under a reparameterization θ = Aφ, and a table of the trials",
-        npg_covariance,
-    ),
-    (
-        "methods_cartpole",
-        "Ch. 3: vanilla PG vs NPG vs TRPO on CartPole-v1, 5 seeds, 250k steps, and the final returns",
-        methods_cartpole,
-    ),
-    (
-        "methods_pendulum",
-        "Ch. 3: vanilla PG vs NPG vs TRPO on Pendulum-v1, 5 seeds, 200k steps, and the final returns",
-        methods_pendulum,
-    ),
-    (
-        "gae_lambda",
-        "Ch. 4: bias and variance of the GAE(γ, λ) policy gradient across λ on a finite MDP, exact and imperfect critic",
-        gae_lambda,
-    ),
-    (
-        "ppo_ablation_cartpole",
-        "Ch. 4: PPO's code-level details flipped one at a time on CartPole-v1 (CleanRL's configuration, 500k steps), 5 seeds",
-        ppo_ablation_cartpole,
-    ),
-    (
-        "ppo_ablation_pendulum",
-        "Ch. 4: PPO's code-level details flipped one at a time on Pendulum-v1 (rl-zoo settings, 100k steps), 5 seeds",
-        ppo_ablation_pendulum,
-    ),
-    (
-        "dyna_maze",
-        "Ch. 5: Dyna-Q with 0, 5, 50 planning steps on the Dyna maze, steps per episode, 30 runs × 50 episodes (S&B Figure 8.2), and the table of episodes",
-        dyna_maze,
-    ),
-    (
-        "dyna_blocking",
-        "Ch. 5: Dyna-Q vs Dyna-Q+ on the blocking maze, cumulative reward over 3000 steps, 30 runs (S&B Figure 8.4)",
-        dyna_blocking,
-    ),
-    (
-        "dyna_shortcut",
-        "Ch. 5: Dyna-Q vs Dyna-Q+ on the shortcut maze, cumulative reward over 6000 steps, 30 runs (S&B Figure 8.5)",
-        dyna_shortcut,
-    ),
+/// How long a figure takes to regenerate, which decides whether CI remakes it on every run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cost {
+    /// Seconds to a minute or two on two cores: CI regenerates it and compares the bits.
+    Light,
+    /// Many long training runs (minutes to tens of minutes): made by `rlbook figures NAME` or
+    /// `rlbook figures --heavy`, committed, and not remade by every CI run.
+    Heavy,
+}
+
+/// One book figure: its name, what it shows, its cost and its generator.
+pub struct FigureSpec {
+    /// The name `rlbook figures NAME` takes; the files it writes start with it.
+    pub name: &'static str,
+    /// One line on what it shows.
+    pub about: &'static str,
+    /// Whether CI remakes it.
+    pub cost: Cost,
+    /// Writes its files into the folder.
+    pub make: Generator,
+}
+
+/// The figures `rlbook figures` knows, in book order.
+pub const FIGURES: &[FigureSpec] = &[
+    FigureSpec {
+        name: "reinforce_cartpole",
+        about: "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
+        cost: Cost::Light,
+        make: reinforce_cartpole,
+    },
+    FigureSpec {
+        name: "variance_finite_mdp",
+        about: "Ch. 2: bias and variance of every estimator against the exact gradient on a finite MDP (and with rewards shifted by 10)",
+        cost: Cost::Light,
+        make: variance_finite_mdp,
+    },
+    FigureSpec {
+        name: "variance_cartpole",
+        about: "Ch. 2: variance of every estimator on CartPole-v1 at a fixed policy",
+        cost: Cost::Light,
+        make: variance_cartpole,
+    },
+    FigureSpec {
+        name: "short_corridor",
+        about: "Ch. 2: Sutton & Barto's short corridor: the exact value curve, Figures 13.1 and 13.2 from 100 runs × 1000 episodes",
+        cost: Cost::Light,
+        make: short_corridor,
+    },
+    FigureSpec {
+        name: "cartpole_estimators",
+        about: "Ch. 2: total return vs reward-to-go vs learned baseline on CartPole-v1, 5 seeds, equal step budget",
+        cost: Cost::Light,
+        make: cartpole_estimators,
+    },
+    FigureSpec {
+        name: "npg_covariance",
+        about: "Ch. 3: vanilla vs natural steps under a reparameterization θ = Aφ, and a table of the trials",
+        cost: Cost::Light,
+        make: npg_covariance,
+    },
+    FigureSpec {
+        name: "methods_cartpole",
+        about: "Ch. 3: vanilla PG vs NPG vs TRPO on CartPole-v1, 5 seeds, 250k steps, and the final returns",
+        cost: Cost::Light,
+        make: methods_cartpole,
+    },
+    FigureSpec {
+        name: "methods_pendulum",
+        about: "Ch. 3: vanilla PG vs NPG vs TRPO on Pendulum-v1, 5 seeds, 200k steps, and the final returns",
+        cost: Cost::Light,
+        make: methods_pendulum,
+    },
+    FigureSpec {
+        name: "gae_lambda",
+        about: "Ch. 4: bias and variance of the GAE(γ, λ) policy gradient across λ on a finite MDP, exact and imperfect critic",
+        cost: Cost::Light,
+        make: gae_lambda,
+    },
+    FigureSpec {
+        name: "ppo_ablation_cartpole",
+        about: "Ch. 4: PPO's code-level details flipped one at a time on CartPole-v1 (CleanRL's configuration, 500k steps), 5 seeds",
+        cost: Cost::Heavy,
+        make: ppo_ablation_cartpole,
+    },
+    FigureSpec {
+        name: "ppo_ablation_pendulum",
+        about: "Ch. 4: PPO's code-level details flipped one at a time on Pendulum-v1 (rl-zoo settings, 100k steps), 5 seeds",
+        cost: Cost::Heavy,
+        make: ppo_ablation_pendulum,
+    },
+    FigureSpec {
+        name: "dyna_maze",
+        about: "Ch. 5: Dyna-Q with 0, 5, 50 planning steps on the Dyna maze, steps per episode, 30 runs × 50 episodes (S&B Figure 8.2), and the table of episodes",
+        cost: Cost::Light,
+        make: dyna_maze,
+    },
+    FigureSpec {
+        name: "dyna_blocking",
+        about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the blocking maze, cumulative reward over 3000 steps, 30 runs (S&B Figure 8.4)",
+        cost: Cost::Light,
+        make: dyna_blocking,
+    },
+    FigureSpec {
+        name: "dyna_shortcut",
+        about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the shortcut maze, cumulative reward over 6000 steps, 30 runs (S&B Figure 8.5)",
+        cost: Cost::Light,
+        make: dyna_shortcut,
+    },
 ];
 
-/// Regenerates one figure (or all, for `None`) into `out_dir`, returning the files written (an
-/// SVG per figure, and for some a markdown table of the numbers behind it, which the book
-/// includes rather than copies).
-pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> {
-    if let Some(n) = name {
-        if !FIGURES.iter().any(|(f, _, _)| *f == n) {
-            let names: Vec<&str> = FIGURES.iter().map(|(f, _, _)| *f).collect();
+/// Which figures [`make_figures`] makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Selection<'a> {
+    /// The one with this name.
+    Named(&'a str),
+    /// Every figure.
+    All,
+    /// Every figure of this cost.
+    Cost(Cost),
+}
+
+/// Regenerates the selected figures into `out_dir`, returning the files written (an SVG per
+/// figure, and for some a markdown table of the numbers behind it, which the book includes
+/// rather than copies).
+pub fn make_figures(selection: Selection, out_dir: &Path) -> Result<Vec<PathBuf>> {
+    if let Selection::Named(n) = selection {
+        if !FIGURES.iter().any(|f| f.name == n) {
+            let names: Vec<&str> = FIGURES.iter().map(|f| f.name).collect();
             return Err(Error::invalid(
                 "figure",
                 n,
@@ -111,8 +158,12 @@ pub fn make_figures(name: Option<&str>, out_dir: &Path) -> Result<Vec<PathBuf>> 
     // sequential ones fill the cores the parallel ones leave idle); the files are the same bits.
     let per_figure = FIGURES
         .par_iter()
-        .filter(|(f, _, _)| name.is_none_or(|n| n == *f))
-        .map(|(_, _, generate)| generate(out_dir))
+        .filter(|f| match selection {
+            Selection::Named(n) => f.name == n,
+            Selection::All => true,
+            Selection::Cost(c) => f.cost == c,
+        })
+        .map(|f| (f.make)(out_dir))
         .collect::<Result<Vec<Vec<PathBuf>>>>()?;
     Ok(per_figure.into_iter().flatten().collect())
 }
