@@ -173,6 +173,9 @@ pub struct Evaluation {
     pub lengths: Vec<usize>,
     /// Internal env states of the first episode (initial state included), for rendering.
     pub first_episode_states: Vec<Vec<f64>>,
+    /// Internal env state at the end of each episode (for task measures such as a reacher's
+    /// final distance or a hopper's forward progress).
+    pub final_states: Vec<Vec<f64>>,
 }
 
 impl Evaluation {
@@ -202,11 +205,27 @@ pub fn evaluate<R: Rng + ?Sized>(
     deterministic: bool,
     rng: &mut R,
 ) -> Result<Evaluation> {
+    evaluate_normalized(env, policy, &|_| {}, episodes, seed, deterministic, rng)
+}
+
+/// [`evaluate`] for a policy trained on transformed observations (PPO's running observation
+/// normalization): `normalize` rewrites each observation in place before the policy sees it.
+pub fn evaluate_normalized<R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    policy: &MlpPolicy,
+    normalize: &dyn Fn(&mut [f64]),
+    episodes: usize,
+    seed: u64,
+    deterministic: bool,
+    rng: &mut R,
+) -> Result<Evaluation> {
     let mut eval = Evaluation {
         returns: Vec::with_capacity(episodes),
         lengths: Vec::with_capacity(episodes),
         first_episode_states: Vec::new(),
+        final_states: Vec::with_capacity(episodes),
     };
+    let mut seen = Vec::new();
     for i in 0..episodes {
         let mut obs = env.reset(Some(seed.wrapping_add(i as u64)));
         let (mut total, mut length) = (0.0, 0);
@@ -214,7 +233,9 @@ pub fn evaluate<R: Rng + ?Sized>(
             eval.first_episode_states.push(env.state());
         }
         loop {
-            let dist = policy.dist(&obs);
+            seen.clone_from(&obs);
+            normalize(&mut seen);
+            let dist = policy.dist(&seen);
             let action = if deterministic {
                 dist.mode()
             } else {
@@ -232,6 +253,7 @@ pub fn evaluate<R: Rng + ?Sized>(
         }
         eval.returns.push(total);
         eval.lengths.push(length);
+        eval.final_states.push(env.state());
     }
     Ok(eval)
 }

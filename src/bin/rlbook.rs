@@ -19,9 +19,8 @@ use rlbook::mbrl::dyna::{DynaConfig, ModelKind};
 use rlbook::optim::OptimizerKind;
 use rlbook::pg::estimators::Estimator;
 use rlbook::pg::npg::NaturalStep;
-use rlbook::pg::ppo::PpoConfig;
+use rlbook::pg::ppo::{PpoConfig, TrainedPolicy};
 use rlbook::pg::reinforce::{Reinforce, ReinforceConfig, UpdateRule};
-use rlbook::rollout::evaluate;
 use rlbook::runlog::{plot_runs, write_run, RunLog};
 
 #[derive(Parser)]
@@ -407,7 +406,9 @@ fn train(args: TrainArgs) -> Result<()> {
                     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
                     let mut defaults = match args.algorithm {
                         Algorithm::Npg => ReinforceConfig::npg(&env_name),
-                        Algorithm::Trpo => ReinforceConfig::trpo(&env_name),
+                        // A robot's TRPO settings are the ones its book results use.
+                        Algorithm::Trpo => rlbook::experiments::robots::task(&env_name)
+                            .map_or_else(|_| ReinforceConfig::trpo(&env_name), |t| t.trpo),
                         _ => ReinforceConfig::default(),
                     };
                     if let Some(max_kl) = args.max_kl {
@@ -432,7 +433,7 @@ fn train(args: TrainArgs) -> Result<()> {
                         } else {
                             defaults.iterations
                         }),
-                        max_env_steps: args.steps,
+                        max_env_steps: args.steps.or(defaults.max_env_steps),
                         episodes_per_batch: args.episodes.unwrap_or(defaults.episodes_per_batch),
                         learning_rate: args.lr.unwrap_or(defaults.learning_rate),
                         gamma: args.gamma.unwrap_or(defaults.gamma),
@@ -527,12 +528,7 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
     reject_flags("ppo", &args.dyna_flags(), ppo_hint)?;
     reject_flags("ppo", &[("--episodes", args.episodes.is_some())], ppo_hint)?;
     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
-    let pendulum = env_name.eq_ignore_ascii_case("pendulum") || env_name == "Pendulum-v1";
-    let defaults = if pendulum {
-        PpoConfig::pendulum()
-    } else {
-        PpoConfig::default()
-    };
+    let defaults = PpoConfig::for_env(&env_name);
     let config = PpoConfig {
         env: env_name,
         seed: args.seed.unwrap_or(defaults.seed),
@@ -560,6 +556,11 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
         .logs
         .last()
         .expect("validate guarantees at least one update");
+    checkpoint::save(
+        &out.join(checkpoint::FILE_NAME),
+        "ppo",
+        &run.trained_policy(),
+    )?;
     write_run(
         &out,
         "ppo",
@@ -710,20 +711,25 @@ fn eval(
     check_at_least("episodes", episodes, 1)?;
     let file = checkpoint_path(path);
     let (algorithm, _) = checkpoint::read(&file)?;
-    let (policy, env_name) = match algorithm.as_str() {
+    let agent = match algorithm.as_str() {
         "reinforce" | "npg" | "trpo" => {
             let agent = Reinforce::resume(&file)?;
-            (agent.state.policy, agent.state.config.env)
+            TrainedPolicy {
+                env: agent.state.config.env,
+                policy: agent.state.policy,
+                obs_norm: None,
+            }
         }
+        "ppo" => checkpoint::load::<TrainedPolicy>(&file, "ppo")?,
         other => {
             return Err(Error::invalid(
                 "algorithm",
                 other,
-                "eval knows reinforce, npg and trpo checkpoints",
+                "eval knows reinforce, npg, trpo and ppo checkpoints",
             ));
         }
     };
-    let mut env = env::make(&env_name)?;
+    let mut env = env::make(&agent.env)?;
     if let Some(gif) = render {
         if !rlbook::render::can_render(env.id()) {
             return Err(Error::invalid(
@@ -741,14 +747,7 @@ fn eval(
         }
     }
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let result = evaluate(
-        env.as_mut(),
-        &policy,
-        episodes,
-        seed,
-        deterministic,
-        &mut rng,
-    )?;
+    let result = agent.evaluate(env.as_mut(), episodes, seed, deterministic, &mut rng)?;
     println!(
         "{algorithm} on {}: return {:.2} ± {:.2} (mean ± std over {episodes} episodes, mean length {:.1})",
         env.id(),

@@ -7,6 +7,7 @@ pub mod ch02;
 pub mod ch03;
 pub mod ch04;
 pub mod ch05;
+pub mod robots;
 
 use std::path::{Path, PathBuf};
 
@@ -126,6 +127,36 @@ pub const FIGURES: &[FigureSpec] = &[
         about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the shortcut maze, cumulative reward over 6000 steps, 30 runs (S&B Figure 8.5)",
         cost: Cost::Light,
         make: dyna_shortcut,
+    },
+    FigureSpec {
+        name: "robot_cartpole",
+        about: "Robots: PPO vs TRPO on the rapier cart-pole, 3 seeds, the evaluation table and an animation of PPO's policy",
+        cost: Cost::Heavy,
+        make: robot_cartpole,
+    },
+    FigureSpec {
+        name: "robot_pendulum",
+        about: "Robots: PPO vs TRPO on the rapier pendulum swing-up, 3 seeds, the evaluation table and an animation of PPO's policy",
+        cost: Cost::Heavy,
+        make: robot_pendulum,
+    },
+    FigureSpec {
+        name: "robot_acrobot",
+        about: "Robots: PPO vs TRPO on the rapier acrobot, 3 seeds, the evaluation table and an animation of PPO's policy",
+        cost: Cost::Heavy,
+        make: robot_acrobot,
+    },
+    FigureSpec {
+        name: "robot_reacher",
+        about: "Robots: PPO vs TRPO on the rapier reacher, 3 seeds, the evaluation table and an animation of PPO's policy",
+        cost: Cost::Heavy,
+        make: robot_reacher,
+    },
+    FigureSpec {
+        name: "robot_hopper",
+        about: "Robots: PPO vs TRPO on the rapier hopper, 3 seeds, the evaluation table and an animation of PPO's policy",
+        cost: Cost::Heavy,
+        make: robot_hopper,
     },
 ];
 
@@ -436,4 +467,57 @@ fn dyna_shortcut(out: &Path) -> Result<Vec<PathBuf>> {
         &ch05::shortcut(),
         "Shortcut maze: a shorter path opens after 3000 steps (S&B Figure 8.5)",
     )
+}
+
+fn robot_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    robot_figures(out, "robot-cartpole")
+}
+
+fn robot_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    robot_figures(out, "robot-pendulum")
+}
+
+fn robot_acrobot(out: &Path) -> Result<Vec<PathBuf>> {
+    robot_figures(out, "robot-acrobot")
+}
+
+fn robot_reacher(out: &Path) -> Result<Vec<PathBuf>> {
+    robot_figures(out, "robot-reacher")
+}
+
+fn robot_hopper(out: &Path) -> Result<Vec<PathBuf>> {
+    robot_figures(out, "robot-hopper")
+}
+
+/// A robot's curves (`robot_X.svg`), table (`robot_X.md`) and the first evaluation episode of
+/// PPO's seed-1 policy as an animation (`robot_X.gif`).
+fn robot_figures(out: &Path, env_name: &str) -> Result<Vec<PathBuf>> {
+    let task = robots::task(env_name)?;
+    let runs = robots::train_all(&task)?;
+    let stem = env_name.replace('-', "_");
+    let shown = runs
+        .iter()
+        .find(|r| r.algorithm == "ppo" && r.seed == robots::SEEDS[0])
+        .expect("train_all runs PPO on every seed");
+    let id = crate::env::make(env_name)?.id().to_string();
+    let gif = out.join(format!("{stem}.gif"));
+    crate::render::episode_gif(
+        &id,
+        &shown.eval.first_episode_states,
+        crate::render::frame_ms(&id),
+        &gif,
+    )?;
+    Ok(vec![
+        save_figure(
+            out,
+            &format!("{stem}.svg"),
+            &robots::curves_figure(&task, &runs)?,
+        )?,
+        save_text(
+            out,
+            &format!("{stem}.md"),
+            &robots::results_table(&task, &runs),
+        )?,
+        gif,
+    ])
 }

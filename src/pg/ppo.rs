@@ -69,6 +69,11 @@ pub struct PpoConfig {
     pub clip_vloss: bool,
     /// Normalize observations by running mean and variance.
     pub norm_obs: bool,
+    /// Scale rewards by the running standard deviation of the discounted return, then clip them
+    /// to ±10 (gymnasium's `NormalizeReward` and CleanRL's continuous PPO). The logged returns
+    /// stay the raw ones.
+    #[serde(default)]
+    pub norm_reward: bool,
     /// Anneal the learning rate linearly to 0.
     pub anneal_lr: bool,
     /// Orthogonal initialization (gain √2 hidden, 0.01 policy head, 1 value head); off: Gaussian
@@ -100,6 +105,7 @@ impl Default for PpoConfig {
             norm_adv: true,
             clip_vloss: true,
             norm_obs: false,
+            norm_reward: false,
             anneal_lr: true,
             ortho_init: true,
             hidden: vec![64, 64],
@@ -131,6 +137,54 @@ impl PpoConfig {
             anneal_lr: false,
             norm_obs: false,
             ..PpoConfig::default()
+        }
+    }
+
+    /// CleanRL's `ppo_continuous_action.py` configuration for MuJoCo-style locomotion and arm
+    /// tasks: one env × 2048 steps, 32 minibatches of 64, 10 epochs, lr 3e-4 annealed, γ 0.99,
+    /// λ 0.95, no entropy bonus, observations and rewards normalized, 1M steps.
+    pub fn mujoco(env: &str) -> Self {
+        PpoConfig {
+            env: env.into(),
+            total_steps: 1_000_000,
+            num_envs: 1,
+            num_steps: 2048,
+            learning_rate: 3e-4,
+            num_minibatches: 32,
+            update_epochs: 10,
+            ent_coef: 0.0,
+            norm_obs: true,
+            norm_reward: true,
+            ..PpoConfig::default()
+        }
+    }
+
+    /// The settings `rlbook train ppo --env NAME` starts from: [`PpoConfig::pendulum`] for the
+    /// pendulums (classic and rapier), [`PpoConfig::mujoco`] for the rapier reacher and hopper,
+    /// and CleanRL's discrete-action defaults otherwise; the budgets are the ones the book's
+    /// results use (see `experiments::robots`).
+    pub fn for_env(env: &str) -> Self {
+        let id = crate::env::make(env).map(|e| e.id().to_string());
+        match id.as_deref().unwrap_or(env) {
+            "Pendulum-v1" => PpoConfig::pendulum(),
+            "RapierPendulum-v0" => PpoConfig {
+                env: env.into(),
+                total_steps: 200_000,
+                ..PpoConfig::pendulum()
+            },
+            "RapierCartPoleContinuous-v0" => PpoConfig {
+                env: env.into(),
+                ..PpoConfig::pendulum()
+            },
+            "RapierReacher-v0" => PpoConfig {
+                total_steps: 300_000,
+                ..PpoConfig::mujoco(env)
+            },
+            "RapierHopper-v0" => PpoConfig::mujoco(env),
+            _ => PpoConfig {
+                env: env.into(),
+                ..PpoConfig::default()
+            },
         }
     }
 
@@ -259,11 +313,59 @@ impl RunningNorm {
     pub fn apply(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut y = x.clone();
         for mut col in y.column_iter_mut() {
-            for i in 0..col.len() {
-                col[i] = ((col[i] - self.mean[i]) / (self.var[i] + 1e-8).sqrt()).clamp(-10.0, 10.0);
-            }
+            self.apply_in_place(col.as_mut_slice());
         }
         y
+    }
+
+    /// Normalizes one observation in place: `clip((x − μ) / √(σ² + 1e-8), ±10)`.
+    pub fn apply_in_place(&self, x: &mut [f64]) {
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = ((*xi - self.mean[i]) / (self.var[i] + 1e-8).sqrt()).clamp(-10.0, 10.0);
+        }
+    }
+}
+
+/// Reward scaling by the running standard deviation of the discounted return (gymnasium's
+/// `NormalizeReward`): per env `G ← γ G (1 − terminated) + r`, the variance σ² of all `G` seen so
+/// far, and the reward passed on as `clip(r / √(σ² + 1e-8), ±10)`. It keeps the critic's targets
+/// near unit scale whatever the task's reward scale, without shifting them (a shift would change
+/// which policies are optimal once episodes have varying lengths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RewardScale {
+    /// The running discounted return of each env.
+    pub returns: Vec<f64>,
+    /// The running statistics of those returns.
+    pub stats: RunningNorm,
+    /// The discount γ.
+    pub gamma: f64,
+}
+
+impl RewardScale {
+    /// A scaler for `n_envs` envs with discount `gamma`.
+    pub fn new(n_envs: usize, gamma: f64) -> Self {
+        RewardScale {
+            returns: vec![0.0; n_envs],
+            stats: RunningNorm::new(1),
+            gamma,
+        }
+    }
+
+    /// Folds one vector step into the statistics and returns the scaled rewards.
+    pub fn scale(&mut self, rewards: &[f64], terminated: &[bool]) -> Vec<f64> {
+        for ((g, r), done) in self.returns.iter_mut().zip(rewards).zip(terminated) {
+            *g = *g * self.gamma * if *done { 0.0 } else { 1.0 } + r;
+        }
+        self.stats.update(&DMatrix::from_row_slice(
+            1,
+            self.returns.len(),
+            &self.returns,
+        ));
+        let std = (self.stats.var[0] + 1e-8).sqrt();
+        rewards
+            .iter()
+            .map(|r| (r / std).clamp(-10.0, 10.0))
+            .collect()
     }
 }
 
@@ -347,6 +449,56 @@ impl PpoRun {
             .map(|l| (l.env_steps as f64, l.mean_return))
             .unzip()
     }
+
+    /// What the trained agent needs to act: the actor and its frozen observation normalizer.
+    pub fn trained_policy(&self) -> TrainedPolicy {
+        TrainedPolicy {
+            env: self.config.env.clone(),
+            policy: self.policy.clone(),
+            obs_norm: self.obs_norm.clone(),
+        }
+    }
+}
+
+/// A trained actor with the observation normalizer it was trained with (PPO's, frozen; none for
+/// REINFORCE, NPG and TRPO). A PPO run's checkpoint ("ppo") holds one: enough to evaluate and
+/// render the policy (`rlbook eval`), not to resume training.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainedPolicy {
+    /// The env it was trained on.
+    pub env: String,
+    /// The actor.
+    pub policy: MlpPolicy,
+    /// The running observation normalizer at the end of training, frozen (`None`: raw inputs).
+    pub obs_norm: Option<RunningNorm>,
+}
+
+impl TrainedPolicy {
+    /// Plays `episodes` episodes of `env` (see [`crate::rollout::evaluate`]), feeding the
+    /// policy normalized observations as in training.
+    pub fn evaluate<R: rand::Rng + ?Sized>(
+        &self,
+        env: &mut dyn crate::env::Env,
+        episodes: usize,
+        seed: u64,
+        deterministic: bool,
+        rng: &mut R,
+    ) -> Result<crate::rollout::Evaluation> {
+        let normalize = |obs: &mut [f64]| {
+            if let Some(norm) = &self.obs_norm {
+                norm.apply_in_place(obs);
+            }
+        };
+        crate::rollout::evaluate_normalized(
+            env,
+            &self.policy,
+            &normalize,
+            episodes,
+            seed,
+            deterministic,
+            rng,
+        )
+    }
 }
 
 fn explained_variance(pred: &[f64], target: &[f64]) -> f64 {
@@ -415,6 +567,9 @@ pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<P
     );
     let mut adam = Adam::new(params.len(), config.learning_rate, config.adam_eps)?;
     let mut obs_norm = config.norm_obs.then(|| RunningNorm::new(obs_dim));
+    let mut reward_scale = config
+        .norm_reward
+        .then(|| RewardScale::new(n_envs, config.gamma));
 
     // Rollout storage, env-major: sample (e, t) lives at column e * n_steps + t.
     let mut obs_buf = DMatrix::zeros(obs_dim, batch_size);
@@ -453,12 +608,15 @@ pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<P
             let v = value.predict(&obs);
             let acts: Vec<Action> = dists.iter().map(|d| d.sample(&mut rng)).collect();
             let step = envs.step(&acts)?;
+            let scaled = reward_scale
+                .as_mut()
+                .map(|rs| rs.scale(&step.rewards, &step.terminated));
             for e in 0..n_envs {
                 let k = e * n_steps + t;
                 obs_buf.set_column(k, &obs.column(e));
                 log_probs[k] = dists[e].log_prob(&acts[e]);
                 actions[k] = acts[e].clone();
-                rewards[k] = step.rewards[e];
+                rewards[k] = scaled.as_ref().map_or(step.rewards[e], |r| r[e]);
                 values[k] = v[e];
                 ends[k] = step.terminated[e] || step.truncated[e];
                 ep_return[e] += step.rewards[e];
