@@ -325,3 +325,90 @@ fn robots_render_as_frames_and_gifs() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+// ---- Learning on the robots (the book's full results are `rlbook figures robot_*`) ----
+
+/// The cheapest learned result, end to end: TRPO with the book's settings balances the rapier
+/// cart-pole for the whole 500-step episode in every one of 20 deterministic evaluation
+/// episodes (about 100k steps, a few seconds). Seeds 1–3 all score 500 in the book's table, so
+/// this is not a lucky seed.
+#[test]
+fn trpo_balances_the_rapier_cartpole() {
+    let task = rlbook::experiments::robots::task("robot-cartpole").unwrap();
+    let run = rlbook::experiments::robots::train_trpo(&task, 1).unwrap();
+    assert!(run.score.met, "{:?}", run.score);
+    assert_eq!(
+        run.score.measure, 1.0,
+        "every evaluation episode lasts 500 steps"
+    );
+}
+
+/// The reacher's target is stated against the random policy, so its reference must be what a
+/// random arm does: far from the target (the workspace radius is 0.21 m), and reproducible.
+#[test]
+fn random_reacher_reference_distance_is_reproducible() {
+    use rlbook::experiments::robots::random_reacher_distance;
+    let d = random_reacher_distance().unwrap();
+    assert_eq!(d, random_reacher_distance().unwrap());
+    assert!(d > 0.05 && d < 0.42, "random final distance {d}");
+}
+
+/// Reward normalization divides by the running std of the discounted return, so it is blind to
+/// the reward's scale: rewards ×1000 give the same scaled rewards. Not exactly from the first
+/// step: the statistics start from gymnasium's prior (variance 1 with weight 1e-4), which shifts
+/// the variance by about 1e-4 / (count · var) relative — below 1e-6 once 100 returns are in (50
+/// steps of 2 envs), from where the test compares. A termination restarts the running return.
+#[test]
+fn reward_scale_is_invariant_to_the_reward_scale() {
+    use rlbook::pg::ppo::RewardScale;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let (mut a, mut b) = (RewardScale::new(2, 0.99), RewardScale::new(2, 0.99));
+    for t in 0..500 {
+        let r: Vec<f64> = (0..2)
+            .map(|_| rand::RngExt::random_range(&mut rng, -1.0..2.0))
+            .collect();
+        let done = [t % 37 == 36, t % 53 == 52];
+        let big: Vec<f64> = r.iter().map(|x| x * 1000.0).collect();
+        let (sa, sb) = (a.scale(&r, &done), b.scale(&big, &done));
+        for (x, y) in sa.iter().zip(&sb).filter(|_| t >= 50) {
+            assert!(
+                (x - y).abs() <= 1e-6 * x.abs().max(1.0),
+                "step {t}: {x} vs {y}"
+            );
+        }
+        for e in 0..2 {
+            if done[e] {
+                assert_eq!(
+                    a.returns[e], r[e],
+                    "step {t}: the return restarts at the termination"
+                );
+            }
+        }
+    }
+}
+
+/// A PPO run's checkpoint holds the actor and its frozen observation normalizer: evaluating the
+/// reloaded policy gives the same episodes, bit for bit.
+#[test]
+fn ppo_checkpoint_round_trips_for_evaluation() {
+    use rlbook::pg::ppo::{train, PpoConfig, TrainedPolicy};
+    let config = PpoConfig {
+        total_steps: 4096,
+        ..PpoConfig::mujoco("robot-reacher")
+    };
+    let trained = train(&config, &mut |_| {}).unwrap().trained_policy();
+    assert!(trained.obs_norm.is_some());
+    let dir = std::env::temp_dir().join(format!("rlbook-ppo-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("checkpoint.json");
+    rlbook::checkpoint::save(&path, "ppo", &trained).unwrap();
+    let loaded: TrainedPolicy = rlbook::checkpoint::load(&path, "ppo").unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(loaded, trained);
+    let eval = |p: &TrainedPolicy| {
+        let mut env = make("robot-reacher").unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        p.evaluate(env.as_mut(), 2, 7, false, &mut rng).unwrap()
+    };
+    assert_eq!(eval(&loaded), eval(&trained));
+}
