@@ -80,6 +80,7 @@ pub struct RobotTask {
     pub target: Target,
 }
 
+// ANCHOR: robot_tasks
 /// The robots, in the chapter's order. PPO uses [`PpoConfig::for_env`] (what `rlbook train ppo
 /// --env NAME` uses); TRPO is chapter 3's (δ = 0.01, 32-unit networks, γ = 0.99) with GAE(0.97)
 /// advantages, a step budget and as many episodes per batch as the task needs.
@@ -124,6 +125,7 @@ pub fn tasks() -> Vec<RobotTask> {
         },
     ]
 }
+// ANCHOR_END: robot_tasks
 
 /// The task of the robot named `env` (its short name or its id).
 pub fn task(env: &str) -> Result<RobotTask> {
@@ -223,6 +225,7 @@ fn finish(
     })
 }
 
+// ANCHOR: robot_score
 /// Scores an evaluation against the task's target.
 pub fn score(task: &RobotTask, eval: &Evaluation) -> Result<Score> {
     let n = eval.returns.len() as f64;
@@ -271,6 +274,7 @@ pub fn score(task: &RobotTask, eval: &Evaluation) -> Result<Score> {
         met,
     })
 }
+// ANCHOR_END: robot_score
 
 fn wrap_angle(theta: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;

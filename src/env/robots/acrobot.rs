@@ -113,6 +113,7 @@ impl Env for RapierAcrobot {
         self.observe(obs);
     }
 
+    // ANCHOR: acrobot_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         super::begin_step(self.id(), self.done, action, &self.action_space(), obs, 6)?;
         let Action::Discrete(a) = action else {
@@ -130,6 +131,7 @@ impl Env for RapierAcrobot {
             truncated: false,
         })
     }
+    // ANCHOR_END: acrobot_step
 
     fn state(&self) -> Vec<f64> {
         self.state_array().to_vec()

@@ -54,6 +54,7 @@ impl RapierCartPole {
         Self::build(true)
     }
 
+    // ANCHOR: cartpole_build
     fn build(continuous: bool) -> Self {
         let mut sim = Sim::new(CartPole::GRAVITY, CartPole::TAU, Self::SUBSTEPS);
         let root = sim.fixed_root();
@@ -79,6 +80,7 @@ impl RapierCartPole {
             continuous,
         }
     }
+    // ANCHOR_END: cartpole_build
 
     fn state_array(&self) -> [f64; 4] {
         let (mut q, mut v) = ([0.0; 2], [0.0; 2]);
@@ -140,6 +142,7 @@ impl Env for RapierCartPole {
         self.observe(obs);
     }
 
+    // ANCHOR: cartpole_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         let space = self.action_space();
         super::begin_step(self.id(), self.done, action, &space, obs, 4)?;
@@ -160,6 +163,7 @@ impl Env for RapierCartPole {
             truncated: false,
         })
     }
+    // ANCHOR_END: cartpole_step
 
     fn state(&self) -> Vec<f64> {
         self.state_array().to_vec()

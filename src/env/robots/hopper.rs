@@ -143,6 +143,7 @@ impl RapierHopper {
         self.sim.set_qv(&s[..6], &s[6..]);
     }
 
+    // ANCHOR: hopper_healthy
     /// Whether the state is healthy (the episode goes on): torso high and upright enough and
     /// every entry but x and z within ±[`RapierHopper::STATE_RANGE`].
     pub fn is_healthy(state: &[f64]) -> bool {
@@ -151,6 +152,7 @@ impl RapierHopper {
             && angle.abs() < Self::MAX_ANGLE
             && state[2..].iter().all(|x| x.abs() < Self::STATE_RANGE)
     }
+    // ANCHOR_END: hopper_healthy
 
     /// The lowest point of the foot capsule's surface (m above the ground).
     pub fn foot_height(&self) -> f64 {
@@ -194,6 +196,7 @@ impl Env for RapierHopper {
         self.observe(obs);
     }
 
+    // ANCHOR: hopper_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         super::begin_step(self.id(), self.done, action, &self.action_space, obs, 11)?;
         let a = continuous_action(action, &self.action_space);
@@ -213,6 +216,7 @@ impl Env for RapierHopper {
             truncated: false,
         })
     }
+    // ANCHOR_END: hopper_step
 
     fn state(&self) -> Vec<f64> {
         self.qv().to_vec()

@@ -114,6 +114,7 @@ impl Env for RapierPendulum {
         self.observe(obs);
     }
 
+    // ANCHOR: pendulum_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         super::begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
         let u = continuous_action(action, &self.action_space)[0];
@@ -129,6 +130,7 @@ impl Env for RapierPendulum {
             truncated: false,
         })
     }
+    // ANCHOR_END: pendulum_step
 
     fn state(&self) -> Vec<f64> {
         self.state_array().to_vec()

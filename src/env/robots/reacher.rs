@@ -155,6 +155,7 @@ impl Env for RapierReacher {
         self.observe(obs);
     }
 
+    // ANCHOR: reacher_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         super::begin_step(self.id(), self.done, action, &self.action_space, obs, 10)?;
         let a = continuous_action(action, &self.action_space);
@@ -169,6 +170,7 @@ impl Env for RapierReacher {
             truncated: false,
         })
     }
+    // ANCHOR_END: reacher_step
 
     fn state(&self) -> Vec<f64> {
         let s = self.qv();

@@ -23,6 +23,7 @@ pub(crate) struct Sim {
 }
 
 impl Sim {
+    // ANCHOR: sim_new
     /// An empty world with gravity `(0, -gravity)` and the fixed step; enhanced determinism comes
     /// from the crate feature (libm math, no SIMD, no threads).
     pub fn new(gravity: f64, dt: f64, substeps: usize) -> Self {
@@ -40,6 +41,7 @@ impl Sim {
             dofs: Vec::new(),
         }
     }
+    // ANCHOR_END: sim_new
 
     /// Adds the root: a fixed anchor at the origin (no collider, so the broad phase is empty).
     pub fn fixed_root(&mut self) -> RigidBodyHandle {
@@ -228,6 +230,7 @@ impl Sim {
         self.torque(i - 1, -t);
     }
 
+    // ANCHOR: sim_step
     /// One step of `dt`; then clears every user force and torque, because rapier keeps them
     /// until reset and an action must act for exactly one step.
     pub fn step(&mut self) {
@@ -238,6 +241,7 @@ impl Sim {
             rb.reset_torques(false);
         }
     }
+    // ANCHOR_END: sim_step
 
     /// The pose of link `i`.
     pub fn pose(&self, i: usize) -> Pose {
