@@ -161,8 +161,8 @@ impl PpoConfig {
 
     /// The settings `rlbook train ppo --env NAME` starts from: [`PpoConfig::pendulum`] for the
     /// pendulums (classic and rapier), [`PpoConfig::mujoco`] for the rapier reacher and hopper,
-    /// and CleanRL's discrete-action defaults otherwise; the budgets are the ones the book's
-    /// results use (see `experiments::robots`).
+    /// and CleanRL's discrete-action defaults otherwise (without the entropy bonus on the rapier
+    /// cart-pole); the budgets are the ones the book's results use (see `experiments::robots`).
     pub fn for_env(env: &str) -> Self {
         let id = crate::env::make(env).map(|e| e.id().to_string());
         match id.as_deref().unwrap_or(env) {
@@ -171,6 +171,14 @@ impl PpoConfig {
                 env: env.into(),
                 total_steps: 200_000,
                 ..PpoConfig::pendulum()
+            },
+            // With CleanRL's entropy bonus of 0.01, one of the book's three seeds balances for
+            // 500 steps and then collapses to ~170 around 320k steps; without it (SB3's and
+            // rl-zoo's default), all three hold 500 to the end.
+            "RapierCartPole-v0" => PpoConfig {
+                env: env.into(),
+                ent_coef: 0.0,
+                ..PpoConfig::default()
             },
             "RapierCartPoleContinuous-v0" => PpoConfig {
                 env: env.into(),
