@@ -33,12 +33,25 @@ pub fn can_render(env_id: &str) -> bool {
         || robots::robot_by_id(env_id).is_some()
 }
 
-/// Milliseconds per GIF frame for the env `env_id`: its control step, so a GIF plays in real time.
+/// Milliseconds per GIF frame for the env `env_id`: its control step times [`frame_stride`], so
+/// a GIF plays in real time.
 pub fn frame_ms(env_id: &str) -> u32 {
     match env_id {
         "Pendulum-v1" | "RapierPendulum-v0" => 50,
         "Acrobot-v1" | "RapierAcrobot-v0" => 200,
+        // 5 control steps of 8 ms per frame (see frame_stride).
+        "RapierHopper-v0" => 40,
         _ => 20,
+    }
+}
+
+/// Every how many states [`episode_gif`] draws a frame: 1, except for the hopper, whose 8 ms
+/// control step is below what GIF viewers play (they slow frames under 20 ms down to 100 ms),
+/// so its animation shows every 5th state at 40 ms — real time, and a fifth of the file.
+pub fn frame_stride(env_id: &str) -> usize {
+    match env_id {
+        "RapierHopper-v0" => 5,
+        _ => 1,
     }
 }
 
@@ -286,7 +299,8 @@ pub fn draw_state<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Writes the states of an episode as a GIF animation, `frame_ms` milliseconds per frame.
+/// Writes the states of an episode as a GIF animation, `frame_ms` milliseconds per frame,
+/// drawing every [`frame_stride`]-th state and always the last.
 pub fn episode_gif(env_id: &str, states: &[Vec<f64>], frame_ms: u32, path: &Path) -> Result<()> {
     if !can_render(env_id) {
         return Err(Error::invalid(
@@ -307,7 +321,14 @@ pub fn episode_gif(env_id: &str, states: &[Vec<f64>], frame_ms: u32, path: &Path
         let root = BitMapBackend::gif(&tmp, FRAME_SIZE, frame_ms)
             .map_err(|e| render_err(path, e))?
             .into_drawing_area();
-        for s in states {
+        let stride = frame_stride(env_id);
+        let last = states.len() - 1;
+        for s in states
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % stride == 0 || *i == last)
+            .map(|(_, s)| s)
+        {
             draw_state(&root, env_id, s).map_err(|e| render_err(path, e))?;
             root.present().map_err(|e| render_err(path, e))?;
         }

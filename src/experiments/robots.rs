@@ -120,7 +120,7 @@ pub fn tasks() -> Vec<RobotTask> {
         RobotTask {
             env: "robot-hopper",
             ppo: PpoConfig::for_env("robot-hopper"),
-            trpo: trpo("robot-hopper", 1_000_000, 20),
+            trpo: trpo("robot-hopper", 2_000_000, 20),
             target: Target::StaysUp(0.5),
         },
     ]

@@ -188,7 +188,12 @@ impl PpoConfig {
                 total_steps: 300_000,
                 ..PpoConfig::mujoco(env)
             },
-            "RapierHopper-v0" => PpoConfig::mujoco(env),
+            // At CleanRL's 1M steps one seed in three still falls within ~270 of the 1000
+            // steps; the curves are still rising there, so the hopper gets twice the budget.
+            "RapierHopper-v0" => PpoConfig {
+                total_steps: 2_000_000,
+                ..PpoConfig::mujoco(env)
+            },
             _ => PpoConfig {
                 env: env.into(),
                 ..PpoConfig::default()
