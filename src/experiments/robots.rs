@@ -366,7 +366,7 @@ pub fn curves_figure(task: &RobotTask, runs: &[TrainedRun]) -> Result<Figure> {
 pub fn results_table(task: &RobotTask, runs: &[TrainedRun]) -> String {
     let measure = match task.target {
         Target::MeanReturn(_) => "full episodes",
-        Target::EndsUpright(_) => "max final |θ| (rad)",
+        Target::EndsUpright(_) => "largest final \\|θ\\| (rad)",
         Target::ReachesGoal(_) => "goal reached",
         Target::FinalDistanceBelow(_) => "mean final distance (m)",
         Target::StaysUp(_) => "mean forward distance (m)",
