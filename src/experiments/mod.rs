@@ -7,6 +7,7 @@ pub mod ch02;
 pub mod ch03;
 pub mod ch04;
 pub mod ch05;
+pub mod ch06;
 
 use std::path::{Path, PathBuf};
 
@@ -126,6 +127,18 @@ pub const FIGURES: &[FigureSpec] = &[
         about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the shortcut maze, cumulative reward over 6000 steps, 30 runs (S&B Figure 8.5)",
         cost: Cost::Light,
         make: dyna_shortcut,
+    },
+    FigureSpec {
+        name: "vaml_chain",
+        about: "Ch. 6: MLE vs VAML vs IterVAML on our 20-state chain, tabular (matched) and aggregated (mismatched) models, value error and greedy return across sample sizes, 30 trials, and the table",
+        cost: Cost::Light,
+        make: vaml_chain,
+    },
+    FigureSpec {
+        name: "vaml_gaussian",
+        about: "Ch. 6: MLE vs VAML vs IterVAML on our linear system where 2 of D dimensions matter, Gaussian model with per-dimension (matched) or shared (mismatched) gain, value error across n and D, 30 trials, and the table",
+        cost: Cost::Light,
+        make: vaml_gaussian,
     },
 ];
 
@@ -436,4 +449,46 @@ fn dyna_shortcut(out: &Path) -> Result<Vec<PathBuf>> {
         &ch05::shortcut(),
         "Shortcut maze: a shorter path opens after 3000 steps (S&B Figure 8.5)",
     )
+}
+
+fn vaml_chain(out: &Path) -> Result<Vec<PathBuf>> {
+    let cells = ch06::chain_sweep(&ch06::PER_PAIR, 30, 1)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "vaml_chain_value.svg",
+            &ch06::chain_figure(
+                &cells,
+                "Value error on our 20-state chain (matched: tabular, mismatched: aggregated)",
+                "(1/N) Σ |V̂ − V*|",
+                |s| s.value_error,
+            )?,
+        )?,
+        save_figure(
+            out,
+            "vaml_chain_return.svg",
+            &ch06::chain_figure(
+                &cells,
+                "True return of the greedy policy on our 20-state chain",
+                "J(π̂)",
+                |s| s.greedy_return,
+            )?,
+        )?,
+        save_text(out, "vaml_chain.md", &ch06::chain_table(&cells)?)?,
+    ])
+}
+
+fn vaml_gaussian(out: &Path) -> Result<Vec<PathBuf>> {
+    let mut cells = ch06::gaussian_sweep(10, &ch06::GAUSSIAN_SAMPLES, 30, 1)?;
+    let figure = ch06::gaussian_figure(
+        &cells,
+        "Value error on our linear system, D = 10 (2 dimensions matter)",
+    )?;
+    for dim in [2, 4, 20] {
+        cells.extend(ch06::gaussian_sweep(dim, &[200], 30, 1)?);
+    }
+    Ok(vec![
+        save_figure(out, "vaml_gaussian.svg", &figure)?,
+        save_text(out, "vaml_gaussian.md", &ch06::gaussian_table(&cells)?)?,
+    ])
 }

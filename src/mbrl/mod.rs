@@ -7,5 +7,14 @@
 //!
 //! Value-aware model learning (VAML), iterative VAML and policy-aware model learning (PAML) join
 //! this tree in lecture order as they are written.
+//!
+//! 2. [`model`]: model classes — tabular, state aggregation (misspecified) and Gaussian with a
+//!    mean linear in features — each fitted by maximum likelihood and by value-aware losses.
+//! 3. [`vaml`]: VAML, `min_P̂ (1/n) Σ_i sup_{V ∈ F} |V(X'_i) − (P̂V)(X_i,A_i)|²`, with the inner
+//!    supremum in closed form for a linear `F`.
+//! 4. [`itervaml`]: IterVAML, approximate value iteration with a model fitted for each `V_k`.
 
 pub mod dyna;
+pub mod itervaml;
+pub mod model;
+pub mod vaml;

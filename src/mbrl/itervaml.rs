@@ -1,0 +1,176 @@
+//! Iterative VAML (Farahmand, NeurIPS 2018) — the lecture's "Iterative VAML" slide: value
+//! iteration `Q_{k+1} = T*_{P*} Q_k = r + γ P* V_k` with the unknown `P*` replaced, at each
+//! iteration, by a model fitted for the one value function that iteration needs.
+//!
+//! ```text
+//! V_k(x)  = max_a Q_k(x, a)
+//! P̂_k     = argmin_{P̂ ∈ M}  Σ_i | V_k(X'_i) − (P̂ V_k)(X_i, A_i) |²
+//! Q_{k+1} = r + γ P̂_k V_k
+//! ```
+//!
+//! There is no supremum over a class `F` as in [`crate::mbrl::vaml`]: the loss asks the model to
+//! get one function's expectation right, the one the next backup uses. It is approximate value
+//! iteration, and its error follows the usual bound: if every step errs by at most
+//! `ε_k = ‖γ (P̂_k − P*) V_k‖_∞`, then `‖Q_K − Q*‖_∞ ≤ γ^K ‖Q_0 − Q*‖_∞ + Σ_k γ^{K−1−k} ε_k`.
+//!
+//! On a finite model class the fit is [`BlockClass::fit_feature_mean`] with the single feature
+//! `φ = V_k`; on the Gaussian class with a linear value `V_k(x) = w_kᵀx + β_k` it is least squares
+//! on `w_kᵀ x'` ([`LinearGaussianClass::fit_projected`] with `L = w_kᵀ`), the policy-evaluation
+//! version (one action, `T_P V = r + γ P V`).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::env::tabular::FiniteMdp;
+use crate::error::{Error, Result};
+use crate::exact::q_from_v;
+use crate::mbrl::model::{
+    BlockClass, BlockModel, ContinuousData, LinearGaussianClass, LinearGaussianModel,
+    TransitionCounts,
+};
+
+/// One IterVAML iteration on a finite MDP: the model `P̂_k` fitted for `V_k`, and
+/// `Q_{k+1} = r + γ P̂_k V_k`.
+#[derive(Debug, Clone)]
+pub struct IterVamlStep {
+    /// `P̂_k`.
+    pub model: BlockModel,
+    /// `V_k = max_a Q_k`, the value `P̂_k` was fitted for.
+    pub v: DVector<f64>,
+    /// `Q_{k+1}`.
+    pub q: DMatrix<f64>,
+}
+
+/// `V(x) = max_a Q(x, a)`.
+pub fn greedy_value(q: &DMatrix<f64>) -> DVector<f64> {
+    DVector::from_iterator(q.nrows(), q.row_iter().map(|row| row.max()))
+}
+
+// ANCHOR: itervaml_loss
+/// The IterVAML loss of a finite model for the value `v`:
+/// `(1/n) Σ_{x,a,x'} n(x, a, x') (V(x') − (P̂ V)(x, a))²`.
+pub fn itervaml_loss(model: &BlockModel, data: &TransitionCounts, v: &DVector<f64>) -> Result<f64> {
+    let n = data.checked_total()?;
+    let pv = model.expect(v);
+    let mut loss = 0.0;
+    for x in 0..data.n_states() {
+        for a in 0..data.n_actions() {
+            for (next, &c) in data.row(x, a).iter().enumerate() {
+                loss += c * (v[next] - pv[(x, a)]).powi(2);
+            }
+        }
+    }
+    Ok(loss / n)
+}
+// ANCHOR_END: itervaml_loss
+
+// ANCHOR: itervaml
+/// `iterations` steps of IterVAML from `Q_0 = 0` on a finite MDP whose rewards, discount and
+/// terminal states are `mdp`'s (the planner knows `r`; only `P` is learned), with models from
+/// `class` fitted on `data`. Returns every step; the last `q` is `Q_K`.
+pub fn itervaml(
+    mdp: &FiniteMdp,
+    class: &BlockClass,
+    data: &TransitionCounts,
+    iterations: usize,
+) -> Result<Vec<IterVamlStep>> {
+    crate::error::check_at_least("iterations", iterations, 1)?;
+    let mut q = DMatrix::zeros(mdp.n_states(), mdp.n_actions());
+    let mut steps = Vec::with_capacity(iterations);
+    for _ in 0..iterations {
+        // V_k = max_a Q_k.
+        let v = greedy_value(&q);
+        // P̂_k = argmin Σ_i |V_k(X'_i) − (P̂ V_k)(X_i, A_i)|²: feature matching with φ = V_k.
+        let phi = DMatrix::from_column_slice(v.len(), 1, v.as_slice());
+        let model = class.fit_feature_mean(data, &phi)?;
+        // Q_{k+1} = r + γ P̂_k V_k.
+        q = q_from_v(&model.to_mdp(mdp)?, &v)?;
+        steps.push(IterVamlStep {
+            model,
+            v,
+            q: q.clone(),
+        });
+    }
+    Ok(steps)
+}
+// ANCHOR_END: itervaml
+
+/// One IterVAML iteration of policy evaluation on `R^D` with the linear reward `r(x) = cᵀx`:
+/// the model `P̂_k` fitted for `V_k(x) = w_kᵀx + β_k`, and the next value's `(w, β)`.
+#[derive(Debug, Clone)]
+pub struct LinearIterate {
+    /// `P̂_k`.
+    pub model: LinearGaussianModel,
+    /// `w_{k+1}`.
+    pub w: DVector<f64>,
+    /// `β_{k+1}`.
+    pub beta: f64,
+}
+
+/// The IterVAML loss of a Gaussian model for `V(x) = wᵀx + β`:
+/// `(1/n) Σ_i (V(X'_i) − E_{P̂}[V(X')|X_i])² = (1/n) Σ_i (wᵀ(X'_i − μ_θ(X_i)))²`.
+pub fn itervaml_loss_gaussian(
+    model: &LinearGaussianModel,
+    data: &ContinuousData,
+    w: &DVector<f64>,
+) -> f64 {
+    let n = data.x.nrows();
+    let sum: f64 = (0..n)
+        .map(|i| {
+            let x: Vec<f64> = data.x.row(i).iter().copied().collect();
+            (w.dot(&(data.next.row(i).transpose() - model.mean(&x)))).powi(2)
+        })
+        .sum();
+    sum / n as f64
+}
+
+/// `iterations` steps of IterVAML policy evaluation from `V_0 = 0` for the reward `r(x) = cᵀx`:
+/// fit `P̂_k` by least squares on `w_kᵀ x'`, then, with the model's mean `μ(x) = G x + o`
+/// (`G` diagonal for both [`LinearGaussianClass`]es),
+///
+/// ```text
+/// V_{k+1}(x) = cᵀx + γ (P̂_k V_k)(x) = cᵀx + γ (w_kᵀ (G x + o) + β_k)
+///   ⇒  w_{k+1} = c + γ G w_k,   β_{k+1} = γ (w_kᵀ o + β_k).
+/// ```
+///
+/// (At `k = 0`, `V_0 = 0` asks nothing of the model, and the fit is the MLE.)
+pub fn itervaml_gaussian(
+    class: &LinearGaussianClass,
+    data: &ContinuousData,
+    c: &DVector<f64>,
+    gamma: f64,
+    iterations: usize,
+) -> Result<Vec<LinearIterate>> {
+    crate::error::check_at_least("iterations", iterations, 1)?;
+    crate::error::check_in_range("gamma", gamma, 0.0, 1.0)?;
+    if c.len() != class.dim {
+        return Err(Error::invalid(
+            "c",
+            format!("{} entries", c.len()),
+            format!("must have one per dimension ({})", class.dim),
+        ));
+    }
+    let mle = class.fit_mle(data)?;
+    let (mut w, mut beta) = (DVector::zeros(class.dim), 0.0);
+    let mut steps = Vec::with_capacity(iterations);
+    for _ in 0..iterations {
+        // P̂_k = argmin Σ_i (w_kᵀ(X'_i − μ_θ(X_i)))², the β_k of V_k cancelling.
+        let l = DMatrix::from_row_slice(1, class.dim, w.as_slice());
+        let model = class.fit_projected_from(data, &l, &mle)?;
+        let go = model.gains_and_offsets();
+        let next_w = DVector::from_fn(class.dim, |j, _| c[j] + gamma * go[j].0 * w[j]);
+        beta = gamma
+            * (go
+                .iter()
+                .zip(w.iter())
+                .map(|((_, o), wj)| o * wj)
+                .sum::<f64>()
+                + beta);
+        w = next_w;
+        steps.push(LinearIterate {
+            model,
+            w: w.clone(),
+            beta,
+        });
+    }
+    Ok(steps)
+}
