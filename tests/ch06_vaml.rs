@@ -498,3 +498,85 @@ fn bad_inputs_are_refused_by_name() {
     let model = BlockClass::tabular(CHAIN_STATES).fit_mle(&empty).unwrap();
     assert!(vaml_loss(&model, &empty, &DMatrix::identity(20, 20), 1.0).is_err());
 }
+
+#[test]
+fn the_exercise_checker_accepts_the_loss_and_names_a_slip() {
+    use rlbook::exercises::check_vaml_loss;
+    let right = |m: &_, d: &_, phi: &DMatrix<f64>, b: f64| vaml_loss(m, d, phi, b).unwrap();
+    let report = check_vaml_loss(&right);
+    assert!(report.passed(), "{report}");
+    assert_eq!(report.cases, 60);
+    // B instead of B²: the checker fails on the first case and says which slip it is.
+    let wrong = |m: &_, d: &_, phi: &DMatrix<f64>, b: f64| vaml_loss(m, d, phi, b).unwrap() / b;
+    let report = check_vaml_loss(&wrong);
+    let why = report
+        .first_failure
+        .clone()
+        .expect("a wrong loss must fail");
+    assert!(
+        why.contains("case 0") && why.contains("B instead of B²"),
+        "{why}"
+    );
+    // A NaN is a disagreement, not a pass.
+    let nan = |_: &_, _: &_, _: &DMatrix<f64>, _: f64| f64::NAN;
+    assert!(!check_vaml_loss(&nan).passed());
+}
+
+#[test]
+fn rlbook_train_itervaml_logs_every_iteration_and_refuses_other_flags() {
+    let dir = std::env::temp_dir().join(format!("rlbook-itervaml-{}", std::process::id()));
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_rlbook"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[
+        "train",
+        "itervaml",
+        "--per-pair",
+        "4",
+        "--blocks",
+        "5",
+        "--iters",
+        "30",
+        "--seed",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 30);
+    // The run is the library's: the last row is chain IterVAML's, and each step's loss is at
+    // most the MLE model's.
+    let logs = itervaml_chain_run(&IterVamlRunConfig {
+        seed: 2,
+        per_pair: 4,
+        blocks: 5,
+        iterations: 30,
+    })
+    .unwrap();
+    assert!((rows[29][3] - logs[29].value_error).abs() < 1e-12);
+    assert!(rows.iter().all(|r| r[1] <= r[2] + 1e-12));
+    assert!(std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap()
+        .contains("\"itervaml\""));
+    std::fs::remove_dir_all(&dir).ok();
+    for (flag, value) in [("--lr", "0.1"), ("--env", "cartpole"), ("--blocks", "0")] {
+        let out = run(&["train", "itervaml", flag, value, "--out", "/nonexistent/x"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        let named = if flag == "--blocks" { "n_blocks" } else { flag };
+        assert!(err.contains(named) && err.lines().count() == 1, "{err}");
+    }
+}

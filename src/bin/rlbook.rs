@@ -131,6 +131,8 @@ enum Algorithm {
     Ppo,
     /// Tabular Dyna-Q on a maze, Dyna-Q+ with --kappa (chapter 5).
     DynaQ,
+    /// Iterative VAML on chapter 6's 20-state chain, with a tabular or aggregated model.
+    Itervaml,
 }
 
 #[derive(clap::Args)]
@@ -202,6 +204,12 @@ struct TrainArgs {
     /// Dyna-Q+: the exploration bonus weight κ in r + κ√τ [default: 0, plain Dyna-Q].
     #[arg(long, allow_hyphen_values = true)]
     kappa: Option<f64>,
+    /// IterVAML: sampled transitions per state-action pair of the chain [default: 8].
+    #[arg(long)]
+    per_pair: Option<usize>,
+    /// IterVAML: blocks of the aggregated model, 1 to 20 (20 is the tabular model) [default: 5].
+    #[arg(long)]
+    blocks: Option<usize>,
 }
 
 impl TrainArgs {
@@ -235,6 +243,14 @@ impl TrainArgs {
             ("--value-lr", self.value_lr.is_some()),
             ("--value-iters", self.value_iters.is_some()),
             ("--max-kl", self.max_kl.is_some()),
+        ]
+    }
+
+    /// The flags only itervaml uses.
+    fn itervaml_flags(&self) -> [(&'static str, bool); 2] {
+        [
+            ("--per-pair", self.per_pair.is_some()),
+            ("--blocks", self.blocks.is_some()),
         ]
     }
 
@@ -395,11 +411,17 @@ fn train(args: TrainArgs) -> Result<()> {
     match args.algorithm {
         Algorithm::Ppo => train_ppo(&args),
         Algorithm::DynaQ => train_dyna(&args),
+        Algorithm::Itervaml => train_itervaml(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
             reject_flags(
                 "reinforce, npg and trpo",
                 &args.dyna_flags(),
                 "it is a dyna-q flag",
+            )?;
+            reject_flags(
+                "reinforce, npg and trpo",
+                &args.itervaml_flags(),
+                "it is an itervaml flag",
             )?;
             let (mut agent, out) = match &args.resume {
                 Some(dir) => resume_reinforce(&args, dir)?,
@@ -471,6 +493,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     Algorithm::Trpo => "trpo",
                     Algorithm::Ppo => "ppo",
                     Algorithm::DynaQ => "dyna-q",
+                    Algorithm::Itervaml => "itervaml",
                 };
                 if algorithm != named {
                     return Err(Error::invalid(
@@ -525,6 +548,7 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
     let ppo_hint = "use --steps, --lr, --gamma, --hidden";
     reject_flags("ppo", &args.reinforce_flags(), ppo_hint)?;
     reject_flags("ppo", &args.dyna_flags(), ppo_hint)?;
+    reject_flags("ppo", &args.itervaml_flags(), ppo_hint)?;
     reject_flags("ppo", &[("--episodes", args.episodes.is_some())], ppo_hint)?;
     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
     let pendulum = env_name.eq_ignore_ascii_case("pendulum") || env_name == "Pendulum-v1";
@@ -593,6 +617,7 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
     let dyna_hint =
         "use --env, --episodes, --planning-steps, --lr, --gamma, --epsilon, --model, --kappa, --seed";
     reject_flags("dyna-q", &args.reinforce_flags(), dyna_hint)?;
+    reject_flags("dyna-q", &args.itervaml_flags(), dyna_hint)?;
     reject_flags(
         "dyna-q",
         &[
@@ -650,6 +675,68 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
         last.length,
         run.logs.len(),
         last.env_steps,
+        out.display()
+    );
+    Ok(())
+}
+
+/// IterVAML on chapter 6's chain (`--per-pair` transitions per pair from `--seed`, a model of
+/// `--blocks` blocks, `--iters` iterations). Writes metrics.csv (one row per iteration: the
+/// IterVAML and MLE step losses, the value error, the greedy policy's true return) and
+/// summary.json; nothing to resume.
+fn train_itervaml(args: &TrainArgs) -> Result<()> {
+    let hint = "use --per-pair, --blocks, --iters, --seed, --out";
+    reject_flags(
+        "itervaml",
+        &[
+            ("--resume", args.resume.is_some()),
+            ("--env", args.env.is_some()),
+            ("--steps", args.steps.is_some()),
+            ("--episodes", args.episodes.is_some()),
+            ("--lr", args.lr.is_some()),
+            ("--gamma", args.gamma.is_some()),
+            ("--hidden", args.hidden.is_some()),
+            ("--gae-lambda", args.gae_lambda.is_some()),
+        ],
+        hint,
+    )?;
+    reject_flags("itervaml", &args.reinforce_flags()[1..], hint)?;
+    reject_flags("itervaml", &args.dyna_flags(), hint)?;
+    let config = rlbook::experiments::ch06::IterVamlRunConfig {
+        seed: args.seed.unwrap_or(1),
+        per_pair: args.per_pair.unwrap_or(8),
+        blocks: args
+            .blocks
+            .unwrap_or(rlbook::experiments::ch06::CHAIN_BLOCKS),
+        iterations: args
+            .iters
+            .unwrap_or(rlbook::experiments::ch06::ITERVAML_ITERATIONS),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let started = std::time::Instant::now();
+    let logs = rlbook::experiments::ch06::itervaml_chain_run(&config)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let last = logs.last().expect("at least one iteration was checked");
+    write_run(
+        &out,
+        "itervaml",
+        &logs,
+        &config,
+        last.greedy_return,
+        config.per_pair * rlbook::experiments::ch06::CHAIN_STATES * 2,
+        wall_s,
+    )?;
+    println!(
+        "itervaml on the chain ({} blocks, {} transitions per pair): after {} iterations value \
+         error {:.3}, greedy return {:.4} in {wall_s:.2} s -> {}",
+        config.blocks,
+        config.per_pair,
+        logs.len(),
+        last.value_error,
+        last.greedy_return,
         out.display()
     );
     Ok(())

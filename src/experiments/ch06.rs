@@ -576,3 +576,76 @@ pub fn gaussian_table(cells: &[GaussianCell]) -> Result<String> {
     }
     Ok(t)
 }
+
+/// A `rlbook train itervaml` run on the chain: `per_pair` sampled transitions per pair from
+/// `seed`, a class of `blocks` contiguous blocks (20: tabular), `iterations` IterVAML steps.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct IterVamlRunConfig {
+    /// Seed of the data draw.
+    pub seed: u64,
+    /// Transitions per state-action pair.
+    pub per_pair: usize,
+    /// Blocks of the model class (1 to 20; 20 is the tabular class).
+    pub blocks: usize,
+    /// IterVAML iterations `K`.
+    pub iterations: usize,
+}
+
+/// One IterVAML iteration of a [`IterVamlRunConfig`] run, as `metrics.csv` records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterVamlLog {
+    /// `k`, from 0.
+    pub iteration: usize,
+    /// The step-`k` loss `(1/n) Σ_i |V_k(X'_i) − (P̂_k V_k)(X_i, A_i)|²` of the IterVAML model.
+    pub loss: f64,
+    /// The same loss of the MLE model of the class.
+    pub mle_loss: f64,
+    /// `(1/N) Σ_x |V_{k+1}(x) − V*(x)|`.
+    pub value_error: f64,
+    /// The true return of the policy greedy in `Q_{k+1}`.
+    pub greedy_return: f64,
+}
+
+impl crate::runlog::MetricsRow for IterVamlLog {
+    fn header() -> &'static [&'static str] {
+        &[
+            "iteration",
+            "loss",
+            "mle_loss",
+            "value_error",
+            "greedy_return",
+        ]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.loss,
+            self.mle_loss,
+            self.value_error,
+            self.greedy_return,
+        ]
+    }
+}
+
+/// Runs IterVAML on the chain as `config` says and logs every iteration.
+pub fn itervaml_chain_run(config: &IterVamlRunConfig) -> Result<Vec<IterVamlLog>> {
+    crate::error::check_at_least("per_pair", config.per_pair, 1)?;
+    let mdp = chain();
+    let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
+    let data = TransitionCounts::sample(&mdp, config.per_pair, &mut crate::seeded(config.seed));
+    let (v_star, _) = value_iteration(&mdp, 1e-10, 100_000)?;
+    let mle = class.fit_mle(&data)?;
+    itervaml(&mdp, &class, &data, config.iterations)?
+        .iter()
+        .enumerate()
+        .map(|(k, step)| {
+            Ok(IterVamlLog {
+                iteration: k,
+                loss: crate::mbrl::itervaml::itervaml_loss(&step.model, &data, &step.v)?,
+                mle_loss: crate::mbrl::itervaml::itervaml_loss(&mle, &data, &step.v)?,
+                value_error: (greedy_value(&step.q) - &v_star).abs().mean(),
+                greedy_return: expected_return(&mdp, &greedy_policy(&step.q))?,
+            })
+        })
+        .collect()
+}
