@@ -327,3 +327,75 @@ pub fn histograms(
     }
     Ok(Figure { svg })
 }
+
+/// One scatter panel: its title and its labelled point sets.
+pub type ScatterPanel = (String, Vec<(String, Vec<(f64, f64)>)>);
+
+/// Side-by-side scatter panels sharing axes: each panel is titled and holds labelled point
+/// sets, e.g. the states a model predicts next to the true ones after `k` steps.
+pub fn scatter_panels(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    panels: &[ScatterPanel],
+) -> Result<Figure> {
+    if panels.is_empty() {
+        return Err(Error::invalid("panels", 0, "need at least one panel"));
+    }
+    let points = || {
+        panels
+            .iter()
+            .flat_map(|(_, sets)| sets.iter().flat_map(|(_, p)| p.iter()))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+    };
+    let (x_min, x_max) = min_max(points().map(|p| p.0));
+    let (y_min, y_max) = min_max(points().map(|p| p.1));
+    let (xp, yp) = (
+        ((x_max - x_min) * 0.03).max(1e-9),
+        ((y_max - y_min) * 0.03).max(1e-9),
+    );
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (360 * panels.len() as u32, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
+        for (area, (panel_title, sets)) in root.split_evenly((1, panels.len())).iter().zip(panels) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(panel_title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(48)
+                .build_cartesian_2d((x_min - xp)..(x_max + xp), (y_min - yp)..(y_max + yp))
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc(y_label)
+                .light_line_style(WHITE.mix(0.0))
+                .draw()
+                .map_err(plot_err)?;
+            for (k, (label, pts)) in sets.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .filter(|(x, y)| x.is_finite() && y.is_finite())
+                            .map(|&(x, y)| Circle::new((x, y), 2, color.mix(0.6).filled())),
+                    )
+                    .map_err(plot_err)?
+                    .label(label.clone())
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(Figure { svg })
+}

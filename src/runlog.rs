@@ -93,6 +93,31 @@ impl MetricsRow for crate::pg::ppo::PpoLog {
 
 /// One row per episode (Dyna-Q's runs): the episode index, the real steps so far, the episode's
 /// return and length.
+impl MetricsRow for crate::mbrl::dyna_continuous::ContinuousDynaLog {
+    fn header() -> &'static [&'static str] {
+        &[
+            "iteration",
+            "env_steps",
+            "mean_return",
+            "heldout_mse",
+            "imagined_return",
+            "imagined_steps",
+            "wall_s",
+        ]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.real_steps as f64,
+            self.mean_return,
+            self.heldout_mse.unwrap_or(f64::NAN),
+            self.imagined_return,
+            self.imagined_steps as f64,
+            self.wall_s,
+        ]
+    }
+}
+
 impl MetricsRow for crate::mbrl::dyna::EpisodeLog {
     fn header() -> &'static [&'static str] {
         &["episode", "env_steps", "return", "length"]

@@ -423,3 +423,316 @@ fn bad_configurations_are_rejected() {
         .to_string();
     assert!(msg.contains("discrete observations"), "{msg}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Dyna with a learned continuous model. The claims checked below:
+//
+// - linear least squares on [s, a, 1] recovers an exactly linear system to rounding;
+// - the pendulums' reward is the known function of the observation that the imagined rollouts
+//   use, and the "perfect model" (the true simulator restarted at visited states) reproduces the
+//   recorded real transitions bit for bit;
+// - the MLP model's held-out one-step error falls with the amount of data;
+// - open-loop k-step errors grow with k (errors compound: ρP̂ᵏ drifts from ρPᵏ);
+// - at equal real samples, Dyna with the MLP model beats model-free TRPO on Pendulum-v1.
+
+use rlbook::mbrl::dyna_continuous::{ContinuousDyna, ContinuousDynaConfig, DynaModel};
+use rlbook::mbrl::learned_model::{
+    fit_model, pendulum_reward, record_transitions, LinearModel, MlpModelConfig, ModelClass,
+    ModelEnv, RewardSource, Transitions, World,
+};
+use rlbook::pg::reinforce::Reinforce;
+
+/// The chapter planner's initial policy on `env` for `seed` (what the first real batch of a
+/// Dyna run is played with).
+fn initial_policy(env: &str, seed: u64) -> rlbook::policy::MlpPolicy {
+    let config = rlbook::pg::reinforce::ReinforceConfig {
+        seed,
+        ..ContinuousDynaConfig::planner_for(env)
+    };
+    Reinforce::with_env(&config, rlbook::env::make(env).unwrap())
+        .unwrap()
+        .state
+        .policy
+}
+
+/// `episodes` real episodes of the initial policy, from reset seeds `seed..`.
+fn pendulum_data(env: &str, seed: u64, episodes: usize) -> Transitions {
+    let mut real = rlbook::env::make(env).unwrap();
+    let policy = initial_policy(env, seed);
+    record_transitions(real.as_mut(), &policy, episodes, seed, &mut seeded(seed))
+        .unwrap()
+        .0
+}
+
+#[test]
+fn linear_least_squares_recovers_a_linear_system() {
+    // s' = A s + B a + c and r = wᵀs + vᵀa + e, with 3-d states and 2-d actions drawn at random:
+    // the model's targets Δs = (A − I) s + B a + c and r are exactly linear in [s, a, 1].
+    let mut rng = seeded(3);
+    let mut u = || rand::RngExt::random_range(&mut rng, -1.0..1.0);
+    let a: Vec<Vec<f64>> = (0..3).map(|_| (0..3).map(|_| u()).collect()).collect();
+    let b: Vec<Vec<f64>> = (0..3).map(|_| (0..2).map(|_| u()).collect()).collect();
+    let c: Vec<f64> = (0..3).map(|_| u()).collect();
+    let (w, v, e) = ([u(), u(), u()], [u(), u()], u());
+    let mut data = Transitions::default();
+    for _ in 0..200 {
+        let s: Vec<f64> = (0..3).map(|_| 3.0 * u()).collect();
+        let act: Vec<f64> = (0..2).map(|_| 2.0 * u()).collect();
+        let next: Vec<f64> = (0..3)
+            .map(|i| {
+                (0..3).map(|j| a[i][j] * s[j]).sum::<f64>()
+                    + b[i][0] * act[0]
+                    + b[i][1] * act[1]
+                    + c[i]
+            })
+            .collect();
+        let r =
+            w.iter().zip(&s).map(|(x, y)| x * y).sum::<f64>() + v[0] * act[0] + v[1] * act[1] + e;
+        data.push(&s, &act, r, &next, &s);
+    }
+    let (model, train_mse) = LinearModel::fit(&data).unwrap();
+    // Rows Δs₀..Δs₂, r; columns s₀..s₂, a₀, a₁, 1.
+    let truth = nalgebra::DMatrix::from_fn(4, 6, |i, j| match (i, j) {
+        (3, 0..=2) => w[j],
+        (3, 3..=4) => v[j - 3],
+        (3, _) => e,
+        (_, 0..=2) => a[i][j] - if i == j { 1.0 } else { 0.0 },
+        (_, 3..=4) => b[i][j - 3],
+        (_, _) => c[i],
+    });
+    let max_err = (&model.w - &truth).amax();
+    // The SVD solve is backward stable: the error is of order cond(Φ)·ε ≈ 10·2e-16 per entry of
+    // targets of size ~10; 1e-10 leaves a wide margin, and any modelling mistake (a missing
+    // bias column, a transposed block) gives an error of order 1.
+    assert!(max_err < 1e-10, "largest coefficient error {max_err:e}");
+    assert!(
+        train_mse < 1e-20,
+        "training MSE {train_mse:e} on exactly linear data"
+    );
+}
+
+#[test]
+fn the_pendulum_reward_is_known_and_the_true_world_replays_the_real_env() {
+    for (env, tol) in [("pendulum", 1e-5), ("robot-pendulum", 1e-12)] {
+        let data = pendulum_data(env, 5, 2);
+        // Pendulum-v1 rounds its observations to f32 (relative 6e-8): θ = atan2(sin, cos) and θ̇
+        // are off by ~1e-7, so θ² + 0.1 θ̇² (θ ≤ π, |θ̇| ≤ 8) by < 2·π·1e-7 + 0.2·8·5e-7 ≈ 1.5e-6;
+        // the rapier pendulum's observations are f64, so only rounding of atan2 remains.
+        let worst = (0..data.len())
+            .map(|i| (pendulum_reward(&data.obs[i], &data.actions[i]) - data.rewards[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < tol, "{env}: known reward differs by {worst:e}");
+
+        // The perfect model: the true env restarted at the visited state takes the recorded
+        // action to the recorded next observation and reward, exactly.
+        let real = rlbook::env::make(env).unwrap();
+        let world = World::True(rlbook::env::make(env).unwrap());
+        let mut imagined =
+            ModelEnv::new(real.as_ref(), world, &data, 1, RewardSource::Known, None).unwrap();
+        let mut hits = 0;
+        for seed in 0..50 {
+            let obs = imagined.reset(Some(seed));
+            let i = data
+                .obs
+                .iter()
+                .position(|o| *o == obs)
+                .expect("a visited state");
+            hits += 1;
+            let step = imagined
+                .step(&rlbook::env::Action::Continuous(data.actions[i].clone()))
+                .unwrap();
+            assert_eq!(step.obs, data.next_obs[i], "{env}: next observation at {i}");
+            assert_eq!(step.reward, data.rewards[i], "{env}: reward at {i}");
+            assert!(step.truncated, "the imagined horizon is 1");
+        }
+        assert_eq!(hits, 50);
+    }
+}
+
+#[test]
+fn the_one_step_error_falls_with_data() {
+    // Held-out MSE of ŝ' from n = 30, 100, 300 training transitions drawn at random from 50
+    // episodes of the same policy, with the same number of Adam steps (1000) for every n, so
+    // only the data differ. Seeds 1..=5; the held-out set is 5 other episodes.
+    //
+    // (Beyond about 1000 transitions the error levels off at the floor of the fixed training
+    // budget — measured while writing this test: ln-MSE about −8 (seed spread ±0.5) at both 3000
+    // and 10 000 —
+    // so the claim is tested where the data, not the optimizer, limit the model.)
+    let sizes = [30, 100, 300];
+    let mlp = MlpModelConfig {
+        steps_per_fit: 1000,
+        ..MlpModelConfig::default()
+    };
+    let logs: Vec<Vec<f64>> = (1..=5u64)
+        .map(|seed| {
+            let train = pendulum_data("pendulum", 100 * seed, 50);
+            let test = pendulum_data("pendulum", 100 * seed + 50, 5);
+            // A random order of the training transitions (Fisher–Yates); the first n are used.
+            let mut order: Vec<usize> = (0..train.len()).collect();
+            let mut rng = seeded(seed);
+            for i in (1..order.len()).rev() {
+                order.swap(i, rand::RngExt::random_range(&mut rng, 0..=i));
+            }
+            sizes
+                .iter()
+                .map(|&n| {
+                    let subset = train.select(&order[..n]);
+                    let m = fit_model(ModelClass::Mlp, None, &subset, &mlp, seed).unwrap();
+                    m.one_step_mse(&test).0.ln()
+                })
+                .collect()
+        })
+        .collect();
+    for j in 0..sizes.len() - 1 {
+        // Paired by seed: d = ln MSE(n_j) − ln MSE(n_{j+1}). The claim holds if the mean of d
+        // exceeds 3.75 standard errors (the one-sided 99% point of Student's t with 4 degrees
+        // of freedom), i.e. the decrease is not seed noise.
+        let d: Vec<f64> = logs.iter().map(|l| l[j] - l[j + 1]).collect();
+        let (m, se) = mean_se(&d);
+        assert!(
+            m > 3.75 * se && m > 0.0,
+            "n = {} → {}: ln-MSE falls by {m:.3} ± {se:.3} (per seed {d:?})",
+            sizes[j],
+            sizes[j + 1]
+        );
+    }
+}
+
+#[test]
+fn k_step_errors_grow_with_k() {
+    // The mismatch figure's own experiment on 3 seeds: for both model classes and every seed the
+    // open-loop error grows from k = 1 to 5 to 20, and by more than 10× overall — errors
+    // compound. (Deterministic given the seeds; the figure's 5 seeds grow ×600 and ×4800 by
+    // k = 30, so a factor of 10 is a loose floor, not a fitted number.)
+    let m = model_mismatch("pendulum", &[1, 2, 3], 20).unwrap();
+    for (label, runs) in &m.errors {
+        for (s, e) in runs.iter().enumerate() {
+            assert!(
+                e[0] < e[4] && e[4] < e[19],
+                "{label}, seed {}: k-step errors {:.2e}, {:.2e}, {:.2e} at k = 1, 5, 20",
+                s + 1,
+                e[0],
+                e[4],
+                e[19]
+            );
+            assert!(
+                e[19] > 10.0 * e[0],
+                "{label}, seed {}: growth {:.1}",
+                s + 1,
+                e[19] / e[0]
+            );
+        }
+    }
+    // The imagined states after k steps are those of real rollouts from the same starts under the
+    // same action noise at k = 1 for a good model: the MLP's mean squared gap to the truth is
+    // small at k = 1 and larger at k = 20.
+    let gap = |k_index: usize, model: usize| {
+        let (_, sets) = &m.states[k_index];
+        let (truth, pred) = (&sets[0], &sets[model]);
+        truth
+            .iter()
+            .zip(pred)
+            .map(|(a, b)| (a.0 - b.0).powi(2) + (a.1 - b.1).powi(2))
+            .sum::<f64>()
+            / truth.len() as f64
+    };
+    assert!(
+        gap(0, 2) < gap(2, 2),
+        "MLP: k=1 gap {:e}, k=20 gap {:e}",
+        gap(0, 2),
+        gap(2, 2)
+    );
+    assert!(
+        gap(0, 1) < gap(2, 1),
+        "linear: k=1 gap {:e}, k=20 gap {:e}",
+        gap(0, 1),
+        gap(2, 1)
+    );
+}
+
+#[test]
+fn dyna_with_the_mlp_model_beats_model_free_trpo_at_equal_real_steps() {
+    // The figure's Pendulum-v1 comparison on seeds 1..=3 at its budget, 10 000 real steps
+    // (5 model-free TRPO updates; 25 Dyna iterations with 250 TRPO updates in the MLP model),
+    // each final policy evaluated on 10 real episodes. What the figure shows robustly, over 5
+    // seeds, is that every MLP seed (worst −786) beats every model-free seed (best −1208); at
+    // 6000 real steps it does not hold for every seed (seed 2 had not learned yet: −1084 against
+    // −1260), so the test uses the figure's budget. Checked: (1) the ranks — every Dyna run
+    // beats every model-free run, which by chance alone has probability 1/20 for 3 against 3;
+    // (2) each seed's gap exceeds 2 standard errors of the difference of its two 10-episode
+    // evaluation means (one-sided ≈ 98%), so no pair is within evaluation noise.
+    use rayon::prelude::*;
+    let mlp = Some(DynaModel::Learned(ModelClass::Mlp));
+    let jobs: Vec<(u64, Option<DynaModel>)> = [1u64, 2, 3]
+        .iter()
+        .flat_map(|&s| [(s, mlp), (s, None)])
+        .collect();
+    let runs: Vec<DynaPgRun> = jobs
+        .par_iter()
+        .map(|&(seed, model)| dyna_pg_run("pendulum", model, 10_000, seed).unwrap())
+        .collect();
+    let (dyna, free): (Vec<_>, Vec<_>) = runs.chunks(2).map(|p| (&p[0], &p[1])).unzip();
+    let worst_dyna = dyna
+        .iter()
+        .map(|r| r.final_return)
+        .fold(f64::INFINITY, f64::min);
+    let best_free = free
+        .iter()
+        .map(|r| r.final_return)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        worst_dyna > best_free,
+        "worst Dyna-MLP seed {worst_dyna:.1} vs best model-free seed {best_free:.1}"
+    );
+    for (k, (d, f)) in dyna.iter().zip(&free).enumerate() {
+        let se = (f.final_se.powi(2) + d.final_se.powi(2)).sqrt();
+        assert!(
+            d.final_return - f.final_return > 2.0 * se,
+            "seed {}: Dyna-MLP {:.1} ± {:.1} vs model-free {:.1} ± {:.1}",
+            k + 1,
+            d.final_return,
+            d.final_se,
+            f.final_return,
+            f.final_se
+        );
+        assert_eq!(f.imagined_steps, 0);
+        assert_eq!(
+            d.imagined_steps,
+            25 * 10 * 10 * 50,
+            "25 iterations × 10 updates × 10 × 50"
+        );
+    }
+}
+
+#[test]
+fn continuous_dyna_rejects_bad_settings() {
+    let base = ContinuousDynaConfig::new("pendulum", DynaModel::Learned(ModelClass::Linear));
+    let bad = [
+        ContinuousDynaConfig {
+            horizon: 0,
+            ..base.clone()
+        },
+        ContinuousDynaConfig {
+            real_episodes: 0,
+            ..base.clone()
+        },
+        ContinuousDynaConfig {
+            mlp: MlpModelConfig {
+                batch_size: 0,
+                ..MlpModelConfig::default()
+            },
+            ..base.clone()
+        },
+        // CartPole has no known reward function for the imagined rollouts.
+        ContinuousDynaConfig {
+            env: "cartpole".into(),
+            ..base.clone()
+        },
+    ];
+    for c in bad {
+        assert!(ContinuousDyna::new(&c).is_err(), "accepted {c:?}");
+    }
+    assert!(DynaModel::parse("gp").is_err());
+    assert_eq!(DynaModel::parse("true").unwrap(), DynaModel::True);
+}

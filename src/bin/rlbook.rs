@@ -131,6 +131,9 @@ enum Algorithm {
     Ppo,
     /// Tabular Dyna-Q on a maze, Dyna-Q+ with --kappa (chapter 5).
     DynaQ,
+    /// Dyna with a learned continuous model (--model linear, mlp or true): TRPO planning on
+    /// imagined episodes from visited states, on a pendulum (chapter 5).
+    Dyna,
 }
 
 #[derive(clap::Args)]
@@ -202,6 +205,12 @@ struct TrainArgs {
     /// Dyna-Q+: the exploration bonus weight κ in r + κ√τ [default: 0, plain Dyna-Q].
     #[arg(long, allow_hyphen_values = true)]
     kappa: Option<f64>,
+    /// Dyna: the length of every imagined episode [default: 50].
+    #[arg(long)]
+    horizon: Option<usize>,
+    /// Dyna: the imagined reward, known (the task's reward function) or model [default: known].
+    #[arg(long)]
+    reward: Option<String>,
 }
 
 impl TrainArgs {
@@ -235,6 +244,14 @@ impl TrainArgs {
             ("--value-lr", self.value_lr.is_some()),
             ("--value-iters", self.value_iters.is_some()),
             ("--max-kl", self.max_kl.is_some()),
+        ]
+    }
+
+    /// The flags only dyna (the continuous one) uses.
+    fn continuous_dyna_flags(&self) -> [(&'static str, bool); 2] {
+        [
+            ("--horizon", self.horizon.is_some()),
+            ("--reward", self.reward.is_some()),
         ]
     }
 
@@ -395,7 +412,13 @@ fn train(args: TrainArgs) -> Result<()> {
     match args.algorithm {
         Algorithm::Ppo => train_ppo(&args),
         Algorithm::DynaQ => train_dyna(&args),
+        Algorithm::Dyna => train_continuous_dyna(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
+            reject_flags(
+                "reinforce, npg and trpo",
+                &args.continuous_dyna_flags(),
+                "it is a dyna flag",
+            )?;
             reject_flags(
                 "reinforce, npg and trpo",
                 &args.dyna_flags(),
@@ -471,6 +494,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     Algorithm::Trpo => "trpo",
                     Algorithm::Ppo => "ppo",
                     Algorithm::DynaQ => "dyna-q",
+                    Algorithm::Dyna => "dyna",
                 };
                 if algorithm != named {
                     return Err(Error::invalid(
@@ -525,6 +549,7 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
     let ppo_hint = "use --steps, --lr, --gamma, --hidden";
     reject_flags("ppo", &args.reinforce_flags(), ppo_hint)?;
     reject_flags("ppo", &args.dyna_flags(), ppo_hint)?;
+    reject_flags("ppo", &args.continuous_dyna_flags(), ppo_hint)?;
     reject_flags("ppo", &[("--episodes", args.episodes.is_some())], ppo_hint)?;
     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
     let pendulum = env_name.eq_ignore_ascii_case("pendulum") || env_name == "Pendulum-v1";
@@ -593,6 +618,7 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
     let dyna_hint =
         "use --env, --episodes, --planning-steps, --lr, --gamma, --epsilon, --model, --kappa, --seed";
     reject_flags("dyna-q", &args.reinforce_flags(), dyna_hint)?;
+    reject_flags("dyna-q", &args.continuous_dyna_flags(), dyna_hint)?;
     reject_flags(
         "dyna-q",
         &[
@@ -793,5 +819,101 @@ fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
         out.push('\n');
     }
     print!("{out}");
+    Ok(())
+}
+
+/// Dyna with a learned continuous model for a budget of `--steps` real steps on a pendulum
+/// (default Pendulum-v1 with the MLP model and the chapter's settings,
+/// [`ContinuousDynaConfig::new`]). Writes metrics.csv (one row per iteration; `env_steps` counts
+/// real steps) and summary.json; these runs do not checkpoint.
+fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
+    use rlbook::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
+    use rlbook::mbrl::learned_model::RewardSource;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "dyna",
+            "Dyna runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
+    let hint = "use --env, --model, --steps, --episodes, --planning-steps, --horizon, --reward, \
+                --seed";
+    reject_flags("dyna", &args.reinforce_flags(), hint)?;
+    reject_flags(
+        "dyna",
+        &[
+            ("--epsilon", args.epsilon.is_some()),
+            ("--kappa", args.kappa.is_some()),
+            ("--lr", args.lr.is_some()),
+            ("--gamma", args.gamma.is_some()),
+            ("--hidden", args.hidden.is_some()),
+            ("--gae-lambda", args.gae_lambda.is_some()),
+        ],
+        hint,
+    )?;
+    let env_name = args.env.clone().unwrap_or_else(|| "pendulum".to_string());
+    let model = match &args.model {
+        Some(name) => DynaModel::parse(name)?,
+        None => DynaModel::Learned(rlbook::mbrl::learned_model::ModelClass::Mlp),
+    };
+    let d = ContinuousDynaConfig::new(&env_name, model);
+    let config = ContinuousDynaConfig {
+        seed: args.seed.unwrap_or(d.seed),
+        real_steps: args.steps.unwrap_or(d.real_steps),
+        real_episodes: args.episodes.unwrap_or(d.real_episodes),
+        planner_updates: args.planning_steps.unwrap_or(d.planner_updates),
+        horizon: args.horizon.unwrap_or(d.horizon),
+        reward: match args.reward.as_deref() {
+            None => d.reward,
+            Some("known") => RewardSource::Known,
+            Some("model") => RewardSource::Model,
+            Some(other) => {
+                return Err(Error::invalid("--reward", other, "must be known or model"));
+            }
+        },
+        ..d
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let bar = progress_bar(config.real_steps as u64);
+    let run = rlbook::mbrl::dyna_continuous::train(&config, &mut |log| {
+        bar.set_position(log.real_steps as u64);
+        bar.set_message(format!("return {:.1}", log.mean_return));
+    })?;
+    bar.finish_and_clear();
+    let last = run.logs.last().expect("a budget of at least one step");
+    let mut eval_env = env::make(&config.env)?;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+    let eval = evaluate(
+        eval_env.as_mut(),
+        run.policy(),
+        10,
+        1_000_000,
+        false,
+        &mut rng,
+    )?;
+    write_run(
+        &out,
+        "dyna",
+        &run.logs,
+        &run.config,
+        eval.mean_return(),
+        last.real_steps,
+        last.wall_s,
+    )?;
+    println!(
+        "dyna ({} model) on {}: final policy {:.1} ± {:.1} over 10 real episodes after {} real and \
+         {} imagined steps in {:.1} s -> {}",
+        config.model.name(),
+        config.env,
+        eval.mean_return(),
+        eval.std_return(),
+        last.real_steps,
+        last.imagined_steps,
+        last.wall_s,
+        out.display()
+    );
     Ok(())
 }

@@ -127,6 +127,18 @@ pub const FIGURES: &[FigureSpec] = &[
         cost: Cost::Light,
         make: dyna_shortcut,
     },
+    FigureSpec {
+        name: "dyna_pendulum",
+        about: "Ch. 5: Dyna (TRPO planning in a linear, an MLP, the true model) vs model-free TRPO at equal real steps on Pendulum-v1 (10k) and RapierPendulum-v0 (20k), 5 seeds",
+        cost: Cost::Heavy,
+        make: dyna_pendulum,
+    },
+    FigureSpec {
+        name: "dyna_mismatch",
+        about: "Ch. 5: distribution mismatch of the learned pendulum models: k-step error vs k, and (θ, θ̇) after 1, 5, 20 model steps vs the true env",
+        cost: Cost::Light,
+        make: dyna_mismatch,
+    },
 ];
 
 /// Which figures [`make_figures`] makes.
@@ -436,4 +448,57 @@ fn dyna_shortcut(out: &Path) -> Result<Vec<PathBuf>> {
         &ch05::shortcut(),
         "Shortcut maze: a shorter path opens after 3000 steps (S&B Figure 8.5)",
     )
+}
+
+/// Real-step budgets of the continuous Dyna comparison: the classic pendulum is solved by the
+/// perfect model in about 5k real steps, the rapier one needs about twice as many.
+const DYNA_PENDULUM_BUDGETS: [(&str, usize, &str); 2] = [
+    ("pendulum", 10_000, "Pendulum-v1"),
+    ("robot-pendulum", 20_000, "RapierPendulum-v0"),
+];
+
+fn dyna_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    let seeds = [1, 2, 3, 4, 5];
+    let mut files = Vec::new();
+    for (env, steps, id) in DYNA_PENDULUM_BUDGETS {
+        let results = ch05::dyna_pg_compare(env, &seeds, steps)?;
+        let name = format!("dyna_{}", env.replace('-', "_"));
+        files.push(save_figure(
+            out,
+            &format!("{name}.svg"),
+            &ch05::dyna_pg_figure(
+                &format!("Dyna vs model-free TRPO on {id} (equal real steps)"),
+                &results,
+            )?,
+        )?);
+        files.push(save_text(
+            out,
+            &format!("{name}.md"),
+            &ch05::dyna_pg_table(&seeds, steps, &results),
+        )?);
+    }
+    Ok(files)
+}
+
+fn dyna_mismatch(out: &Path) -> Result<Vec<PathBuf>> {
+    let m = ch05::model_mismatch("pendulum", &[1, 2, 3, 4, 5], 30)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "dyna_mismatch_error.svg",
+            &ch05::mismatch_error_figure(
+                "k-step prediction error of the learned models (Pendulum-v1)",
+                &m,
+            )?,
+        )?,
+        save_figure(
+            out,
+            "dyna_mismatch_states.svg",
+            &ch05::mismatch_states_figure(
+                "(θ, θ̇) after k steps of the policy: true env vs the models",
+                &m,
+            )?,
+        )?,
+        save_text(out, "dyna_mismatch.md", &ch05::mismatch_table(&m))?,
+    ])
 }

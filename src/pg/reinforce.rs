@@ -616,3 +616,12 @@ impl Reinforce {
         }
     }
 }
+
+impl Reinforce {
+    /// Replaces the env the updates sample from and returns the old one — how Dyna hands the
+    /// planner a refitted model between updates (the policy, value function, optimizer and
+    /// streams carry on unchanged).
+    pub fn set_env(&mut self, env: Box<dyn Env>) -> Box<dyn Env> {
+        std::mem::replace(&mut self.env, env)
+    }
+}
