@@ -12,6 +12,7 @@
 //! | Lecture 1 — natural policy gradient, TRPO | [`pg::npg`], [`pg::trpo`] |
 //! | Lecture 1 — GAE, PPO | [`pg::gae`], [`pg::ppo`] |
 //! | Lecture 2 — model-based RL: Dyna-Q, Dyna-Q+ (models from counts, planning) | [`mbrl::dyna`] |
+//! | Lecture 2 — Dyna with a learned continuous model, distribution mismatch | [`mbrl::learned_model`], [`mbrl::dyna_continuous`] |
 //! | the book's figures, one function each, per chapter | [`experiments`] |
 //! | plots, notebook exercises, benchmarks | [`plot`], [`exercises`], [`mod@bench`] |
 //!
