@@ -12,11 +12,5 @@
 //! this tree in lecture order as they are written.
 
 pub mod dyna;
-
-/// Lecture 2, "Model Learning: MLE" on a continuous state space: linear least-squares and MLP
-/// dynamics-and-reward models, the env that plays them, and k-step prediction errors.
-pub mod learned_model;
-
-/// Lecture 2, the prototypical MBRL algorithm with a learned continuous model: Dyna whose planner
-/// is TRPO on imagined episodes from visited states.
 pub mod dyna_continuous;
+pub mod learned_model;
