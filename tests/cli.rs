@@ -489,3 +489,67 @@ fn train_ppo_writes_its_diagnostics() {
     assert!(!o.status.success() && stderr(&o).contains("do not checkpoint yet"));
     let _ = std::fs::remove_dir_all(out);
 }
+
+#[test]
+fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces() {
+    let run = |name: &str| {
+        let out = temp_dir(name);
+        let o = rlbook(&[
+            "train",
+            "dyna",
+            "--env",
+            "pendulum",
+            "--model",
+            "linear",
+            "--steps",
+            "1200",
+            "--planning-steps",
+            "2",
+            "--seed",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(
+            stdout(&o).contains("dyna (linear model) on pendulum"),
+            "{}",
+            stdout(&o)
+        );
+        out
+    };
+    let (out, again) = (run("cdyna"), run("cdyna-again"));
+    // Everything but the wall time reproduces.
+    let rows = |dir: &PathBuf| -> Vec<String> {
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        csv.lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    let lines = rows(&out);
+    assert_eq!(
+        lines[0],
+        "iteration,env_steps,mean_return,heldout_mse,imagined_return,imagined_steps"
+    );
+    // 1200 real steps in iterations of 2 episodes of 200 steps: 3 rows.
+    assert_eq!(lines.len(), 4, "one row per iteration");
+    assert!(lines[3].starts_with("2,1200,"), "{}", lines[3]);
+    assert_eq!(lines, rows(&again));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["algorithm"], "dyna");
+    assert_eq!(summary["config"]["planner_updates"], 2);
+    let _ = std::fs::remove_dir_all(out);
+    let _ = std::fs::remove_dir_all(again);
+
+    // Flags of other algorithms are refused by name.
+    let o = rlbook(&["train", "dyna", "--kappa", "0.1"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--kappa"), "{}", stderr(&o));
+    let o = rlbook(&["train", "trpo", "--horizon", "5"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--horizon"), "{}", stderr(&o));
+    let o = rlbook(&["train", "dyna", "--reward", "learned"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("known or model"), "{}", stderr(&o));
+}
