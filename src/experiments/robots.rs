@@ -82,8 +82,9 @@ pub struct RobotTask {
 
 // ANCHOR: robot_tasks
 /// The robots, in the chapter's order. PPO uses [`PpoConfig::for_env`] (what `rlbook train ppo
-/// --env NAME` uses); TRPO is chapter 3's (δ = 0.01, 32-unit networks, γ = 0.99) with GAE(0.97)
-/// advantages, a step budget and as many episodes per batch as the task needs.
+/// --env NAME` uses); TRPO is chapter 3's ([`ReinforceConfig::trpo`]: δ = 0.01, 32-unit networks,
+/// γ = 0.99; on the pendulum γ = 0.9 and δ = 0.02) with GAE(0.97) advantages, a step budget and
+/// as many episodes per batch as the task needs.
 pub fn tasks() -> Vec<RobotTask> {
     let trpo = |env: &str, env_steps: usize, episodes: usize| ReinforceConfig {
         iterations: usize::MAX,

@@ -108,19 +108,15 @@ impl ContinuousDynaConfig {
         }
     }
 
-    /// Chapter 3's TRPO on `env` ([`ReinforceConfig::trpo`]) with GAE(γ, 0.95) advantages, which
+    /// Chapter 3's TRPO on `env` ([`ReinforceConfig::trpo`], which gives the rapier pendulum
+    /// Pendulum-v1's settings, γ = 0.9 and δ = 0.02) with GAE(γ, 0.95) advantages, which
     /// bootstrap the value of the state where an imagined episode is cut; the model-free
-    /// baseline runs the same config on the real env. The rapier pendulum is Pendulum-v1's task
-    /// and gets Pendulum-v1's settings (γ = 0.9, δ = 0.02).
+    /// baseline runs the same config on the real env.
     pub fn planner_for(env: &str) -> ReinforceConfig {
-        let robot_pendulum =
-            env.eq_ignore_ascii_case("robot-pendulum") || env == "RapierPendulum-v0";
-        let settings = ReinforceConfig::trpo(if robot_pendulum { "pendulum" } else { env });
         ReinforceConfig {
-            env: env.to_string(),
             iterations: usize::MAX,
             gae_lambda: Some(0.95),
-            ..settings
+            ..ReinforceConfig::trpo(env)
         }
     }
 

@@ -167,9 +167,10 @@ impl PpoConfig {
         let id = crate::env::make(env).map(|e| e.id().to_string());
         match id.as_deref().unwrap_or(env) {
             "Pendulum-v1" => PpoConfig::pendulum(),
+            // At 200k steps one seed in three still lets the rod fall in some evaluation episodes.
             "RapierPendulum-v0" => PpoConfig {
                 env: env.into(),
-                total_steps: 200_000,
+                total_steps: 300_000,
                 ..PpoConfig::pendulum()
             },
             // With CleanRL's entropy bonus of 0.01, one of the book's three seeds balances for

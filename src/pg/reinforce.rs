@@ -133,11 +133,14 @@ impl Default for ReinforceConfig {
 impl ReinforceConfig {
     /// The chapter-3 settings shared by vanilla PG, NPG and TRPO on `env`: advantages
     /// `G_t − V(s_t)` from a learned value function, 10 episodes per update, 32-unit networks,
-    /// `γ = 0.99` and δ = 0.01 — except on Pendulum, whose dense reward over 200-step episodes
+    /// `γ = 0.99` and δ = 0.01 — except on Pendulum (classic or rapier), whose dense reward over 200-step episodes
     /// makes Monte-Carlo advantages very noisy at `γ = 0.99`: there `γ = 0.9` (a shorter horizon:
     /// less variance for some bias, the trade chapter 4's GAE makes with λ) and δ = 0.02.
     fn second_order(env: &str, mut update: UpdateRule) -> Self {
-        let pendulum = env.eq_ignore_ascii_case("pendulum") || env == "Pendulum-v1";
+        // The rapier pendulum is Pendulum-v1's task (same reward, limits and episode length).
+        let pendulum = ["pendulum", "Pendulum-v1", "robot-pendulum", "RapierPendulum-v0"]
+            .iter()
+            .any(|p| env.eq_ignore_ascii_case(p));
         if pendulum {
             match &mut update {
                 UpdateRule::TrustRegion(c) => c.max_kl = 0.02,
