@@ -115,13 +115,15 @@ pub fn tasks() -> Vec<RobotTask> {
         RobotTask {
             env: "robot-reacher",
             ppo: PpoConfig::for_env("robot-reacher"),
-            trpo: trpo("robot-reacher", 500_000, 100),
+            // Many small batches: with 100 episodes per batch (5000 steps) TRPO stalls near half the
+            // random policy's distance; 20 episodes give 5× the updates for the same samples.
+            trpo: trpo("robot-reacher", 2_000_000, 20),
             target: Target::FinalDistanceBelow(0.25),
         },
         RobotTask {
             env: "robot-hopper",
             ppo: PpoConfig::for_env("robot-hopper"),
-            trpo: trpo("robot-hopper", 2_000_000, 20),
+            trpo: trpo("robot-hopper", 1_000_000, 20),
             target: Target::StaysUp(0.5),
         },
     ]

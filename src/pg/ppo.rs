@@ -189,12 +189,9 @@ impl PpoConfig {
                 total_steps: 300_000,
                 ..PpoConfig::mujoco(env)
             },
-            // At CleanRL's 1M steps one seed in three still falls within ~270 of the 1000
-            // steps; the curves are still rising there, so the hopper gets twice the budget.
-            "RapierHopper-v0" => PpoConfig {
-                total_steps: 2_000_000,
-                ..PpoConfig::mujoco(env)
-            },
+            // CleanRL's 1M steps. Twice the budget was tried and the deterministic policies then
+            // fell sooner (mean healthy length 320–510 of 1000 against 270–640 at 1M).
+            "RapierHopper-v0" => PpoConfig::mujoco(env),
             _ => PpoConfig {
                 env: env.into(),
                 ..PpoConfig::default()
