@@ -243,57 +243,70 @@ impl TrainArgs {
         .collect()
     }
 
-    /// The flags only the REINFORCE family (reinforce, npg, trpo) uses.
-    fn reinforce_flags(&self) -> [(&'static str, bool); 6] {
+    /// Every optional flag, with whether it was given (`--out`, `--seed`, `--resume` and
+    /// `--checkpoint-every` are handled by each command itself).
+    fn given_flags(&self) -> [(&'static str, bool); 21] {
         [
+            ("--env", self.env.is_some()),
             ("--iters", self.iters.is_some()),
+            ("--steps", self.steps.is_some()),
+            ("--episodes", self.episodes.is_some()),
             ("--estimator", self.estimator.is_some()),
             ("--optimizer", self.optimizer.is_some()),
             ("--value-lr", self.value_lr.is_some()),
             ("--value-iters", self.value_iters.is_some()),
             ("--max-kl", self.max_kl.is_some()),
-        ]
-    }
-
-    /// The flags only itervaml uses.
-    fn itervaml_flags(&self) -> [(&'static str, bool); 2] {
-        [
+            ("--lr", self.lr.is_some()),
+            ("--gamma", self.gamma.is_some()),
+            ("--hidden", self.hidden.is_some()),
+            ("--gae-lambda", self.gae_lambda.is_some()),
+            ("--planning-steps", self.planning_steps.is_some()),
+            ("--epsilon", self.epsilon.is_some()),
+            ("--model", self.model.is_some()),
+            ("--kappa", self.kappa.is_some()),
             ("--per-pair", self.per_pair.is_some()),
             ("--blocks", self.blocks.is_some()),
-        ]
-    }
-
-    /// The flags only dyna (the continuous one) uses.
-    fn continuous_dyna_flags(&self) -> [(&'static str, bool); 2] {
-        [
             ("--horizon", self.horizon.is_some()),
             ("--reward", self.reward.is_some()),
         ]
     }
 
-    /// The flags only dyna-q uses.
-    fn dyna_flags(&self) -> [(&'static str, bool); 4] {
-        [
-            ("--planning-steps", self.planning_steps.is_some()),
-            ("--epsilon", self.epsilon.is_some()),
-            ("--model", self.model.is_some()),
-            ("--kappa", self.kappa.is_some()),
-        ]
+    /// Fails on the first given flag that `algorithm` does not take, naming the ones it does.
+    fn accept_only(&self, algorithm: &str, takes: &[&str]) -> Result<()> {
+        match self
+            .given_flags()
+            .into_iter()
+            .find(|(flag, given)| *given && !takes.contains(flag))
+        {
+            Some((flag, _)) => Err(Error::invalid(
+                flag,
+                "given",
+                format!(
+                    "does not apply to {algorithm} (it takes {}, --seed, --out)",
+                    takes.join(", ")
+                ),
+            )),
+            None => Ok(()),
+        }
     }
 }
 
-/// Fails on the first flag in `flags` that was given: `algorithm` does not use it (`hint` says
-/// what it does use).
-fn reject_flags(algorithm: &str, flags: &[(&'static str, bool)], hint: &str) -> Result<()> {
-    match flags.iter().find(|(_, given)| *given) {
-        Some((flag, _)) => Err(Error::invalid(
-            *flag,
-            "given",
-            format!("does not apply to {algorithm} ({hint})"),
-        )),
-        None => Ok(()),
-    }
-}
+/// The flags the REINFORCE family (reinforce, npg, trpo) takes.
+const REINFORCE_FLAGS: &[&str] = &[
+    "--env",
+    "--iters",
+    "--steps",
+    "--episodes",
+    "--estimator",
+    "--optimizer",
+    "--value-lr",
+    "--value-iters",
+    "--max-kl",
+    "--lr",
+    "--gamma",
+    "--hidden",
+    "--gae-lambda",
+];
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -431,21 +444,7 @@ fn train(args: TrainArgs) -> Result<()> {
         Algorithm::Itervaml => train_itervaml(&args),
         Algorithm::Dyna => train_continuous_dyna(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
-            reject_flags(
-                "reinforce, npg and trpo",
-                &args.continuous_dyna_flags(),
-                "it is a dyna flag",
-            )?;
-            reject_flags(
-                "reinforce, npg and trpo",
-                &args.dyna_flags(),
-                "it is a dyna-q flag",
-            )?;
-            reject_flags(
-                "reinforce, npg and trpo",
-                &args.itervaml_flags(),
-                "it is an itervaml flag",
-            )?;
+            args.accept_only("reinforce, npg and trpo", REINFORCE_FLAGS)?;
             let (mut agent, out) = match &args.resume {
                 Some(dir) => resume_reinforce(&args, dir)?,
                 None => {
@@ -571,12 +570,17 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
             "PPO runs do not checkpoint yet; resume works for reinforce, npg and trpo",
         ));
     }
-    let ppo_hint = "use --steps, --lr, --gamma, --hidden";
-    reject_flags("ppo", &args.reinforce_flags(), ppo_hint)?;
-    reject_flags("ppo", &args.dyna_flags(), ppo_hint)?;
-    reject_flags("ppo", &args.itervaml_flags(), ppo_hint)?;
-    reject_flags("ppo", &args.continuous_dyna_flags(), ppo_hint)?;
-    reject_flags("ppo", &[("--episodes", args.episodes.is_some())], ppo_hint)?;
+    args.accept_only(
+        "ppo",
+        &[
+            "--env",
+            "--steps",
+            "--lr",
+            "--gamma",
+            "--hidden",
+            "--gae-lambda",
+        ],
+    )?;
     let env_name = args.env.clone().unwrap_or_else(|| "cartpole".to_string());
     let defaults = PpoConfig::for_env(&env_name);
     let config = PpoConfig {
@@ -641,19 +645,18 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
             "Dyna-Q runs do not checkpoint; resume works for reinforce, npg and trpo",
         ));
     }
-    let dyna_hint =
-        "use --env, --episodes, --planning-steps, --lr, --gamma, --epsilon, --model, --kappa, --seed";
-    reject_flags("dyna-q", &args.reinforce_flags(), dyna_hint)?;
-    reject_flags("dyna-q", &args.itervaml_flags(), dyna_hint)?;
-    reject_flags("dyna-q", &args.continuous_dyna_flags(), dyna_hint)?;
-    reject_flags(
+    args.accept_only(
         "dyna-q",
         &[
-            ("--steps", args.steps.is_some()),
-            ("--hidden", args.hidden.is_some()),
-            ("--gae-lambda", args.gae_lambda.is_some()),
+            "--env",
+            "--episodes",
+            "--planning-steps",
+            "--lr",
+            "--gamma",
+            "--epsilon",
+            "--model",
+            "--kappa",
         ],
-        dyna_hint,
     )?;
     let d = DynaConfig::default();
     let config = DynaConfig {
@@ -713,24 +716,14 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
 /// IterVAML and MLE step losses, the value error, the greedy policy's true return) and
 /// summary.json; nothing to resume.
 fn train_itervaml(args: &TrainArgs) -> Result<()> {
-    let hint = "use --per-pair, --blocks, --iters, --seed, --out";
-    reject_flags(
-        "itervaml",
-        &[
-            ("--resume", args.resume.is_some()),
-            ("--env", args.env.is_some()),
-            ("--steps", args.steps.is_some()),
-            ("--episodes", args.episodes.is_some()),
-            ("--lr", args.lr.is_some()),
-            ("--gamma", args.gamma.is_some()),
-            ("--hidden", args.hidden.is_some()),
-            ("--gae-lambda", args.gae_lambda.is_some()),
-        ],
-        hint,
-    )?;
-    reject_flags("itervaml", &args.reinforce_flags()[1..], hint)?;
-    reject_flags("itervaml", &args.dyna_flags(), hint)?;
-    reject_flags("itervaml", &args.continuous_dyna_flags(), hint)?;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "itervaml",
+            "IterVAML runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
+    args.accept_only("itervaml", &["--per-pair", "--blocks", "--iters"])?;
     let config = rlbook::experiments::ch06::IterVamlRunConfig {
         seed: args.seed.unwrap_or(1),
         per_pair: args.per_pair.unwrap_or(8),
@@ -924,21 +917,17 @@ fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
             "Dyna runs do not checkpoint; resume works for reinforce, npg and trpo",
         ));
     }
-    let hint = "use --env, --model, --steps, --episodes, --planning-steps, --horizon, --reward, \
-                --seed";
-    reject_flags("dyna", &args.reinforce_flags(), hint)?;
-    reject_flags("dyna", &args.itervaml_flags(), hint)?;
-    reject_flags(
+    args.accept_only(
         "dyna",
         &[
-            ("--epsilon", args.epsilon.is_some()),
-            ("--kappa", args.kappa.is_some()),
-            ("--lr", args.lr.is_some()),
-            ("--gamma", args.gamma.is_some()),
-            ("--hidden", args.hidden.is_some()),
-            ("--gae-lambda", args.gae_lambda.is_some()),
+            "--env",
+            "--model",
+            "--steps",
+            "--episodes",
+            "--planning-steps",
+            "--horizon",
+            "--reward",
         ],
-        hint,
     )?;
     let env_name = args.env.clone().unwrap_or_else(|| "pendulum".to_string());
     let model = match &args.model {
