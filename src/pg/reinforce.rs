@@ -138,9 +138,14 @@ impl ReinforceConfig {
     /// less variance for some bias, the trade chapter 4's GAE makes with λ) and δ = 0.02.
     fn second_order(env: &str, mut update: UpdateRule) -> Self {
         // The rapier pendulum is Pendulum-v1's task (same reward, limits and episode length).
-        let pendulum = ["pendulum", "Pendulum-v1", "robot-pendulum", "RapierPendulum-v0"]
-            .iter()
-            .any(|p| env.eq_ignore_ascii_case(p));
+        let pendulum = [
+            "pendulum",
+            "Pendulum-v1",
+            "robot-pendulum",
+            "RapierPendulum-v0",
+        ]
+        .iter()
+        .any(|p| env.eq_ignore_ascii_case(p));
         if pendulum {
             match &mut update {
                 UpdateRule::TrustRegion(c) => c.max_kl = 0.02,
