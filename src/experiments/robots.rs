@@ -173,7 +173,7 @@ pub struct Score {
     pub met: bool,
 }
 
-/// Trains PPO with `config` (seed replaced) and evaluates its final policy.
+/// Trains PPO with the task's settings (seed replaced) and evaluates its final policy.
 pub fn train_ppo(task: &RobotTask, seed: u64) -> Result<TrainedRun> {
     let run = ppo::train(
         &PpoConfig {
