@@ -271,20 +271,6 @@ impl TrainArgs {
         ]
     }
 
-    /// Fails if `--resume` was given to `algorithm`, whose runs write no resumable checkpoint.
-    fn refuse_resume(&self, algorithm: &str) -> Result<()> {
-        match self.resume {
-            Some(_) => Err(Error::invalid(
-                "--resume",
-                algorithm,
-                format!(
-                    "{algorithm} runs do not checkpoint yet; resume works for reinforce, npg and trpo"
-                ),
-            )),
-            None => Ok(()),
-        }
-    }
-
     /// Fails on the first given flag that `algorithm` does not take, naming the ones it does.
     fn accept_only(&self, algorithm: &str, takes: &[&str]) -> Result<()> {
         match self
@@ -577,7 +563,13 @@ fn train(args: TrainArgs) -> Result<()> {
 /// PPO: CleanRL's configuration (the rl-zoo-style one on Pendulum), `--steps` total steps.
 /// Writes metrics.csv and summary.json; PPO runs do not checkpoint yet.
 fn train_ppo(args: &TrainArgs) -> Result<()> {
-    args.refuse_resume("ppo")?;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "ppo",
+            "PPO runs do not checkpoint yet; resume works for reinforce, npg and trpo",
+        ));
+    }
     args.accept_only(
         "ppo",
         &[
@@ -646,7 +638,13 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
 /// the Dyna maze, Sutton & Barto's Figure 8.2 settings). Writes metrics.csv (one row per
 /// episode) and summary.json; Dyna runs do not checkpoint.
 fn train_dyna(args: &TrainArgs) -> Result<()> {
-    args.refuse_resume("dyna-q")?;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "dyna-q",
+            "Dyna-Q runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
     args.accept_only(
         "dyna-q",
         &[
@@ -718,7 +716,13 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
 /// IterVAML and MLE step losses, the value error, the greedy policy's true return) and
 /// summary.json; nothing to resume.
 fn train_itervaml(args: &TrainArgs) -> Result<()> {
-    args.refuse_resume("itervaml")?;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "itervaml",
+            "IterVAML runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
     args.accept_only("itervaml", &["--per-pair", "--blocks", "--iters"])?;
     let config = rlbook::experiments::ch06::IterVamlRunConfig {
         seed: args.seed.unwrap_or(1),
@@ -906,7 +910,13 @@ fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
 fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
     use rlbook::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
     use rlbook::mbrl::learned_model::RewardSource;
-    args.refuse_resume("dyna")?;
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "dyna",
+            "Dyna runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
     args.accept_only(
         "dyna",
         &[
