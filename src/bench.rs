@@ -57,34 +57,51 @@ fn random_actions(space: &crate::env::Space) -> Vec<Action> {
     (0..4096).map(|_| random_action(space, &mut rng)).collect()
 }
 
-/// Steps per second of env `name` alone under random actions, over `n` steps (resets included).
+/// How many times each rate is measured; the tables report the median, so that a burst of
+/// other work on a shared machine moves one repeat, not the figure.
+const REPEATS: usize = 5;
+
+/// The median of [`REPEATS`] measurements of `rate`.
+fn median_rate(mut rate: impl FnMut() -> Result<f64>) -> Result<f64> {
+    let mut rates = (0..REPEATS).map(|_| rate()).collect::<Result<Vec<f64>>>()?;
+    rates.sort_by(f64::total_cmp);
+    Ok(rates[REPEATS / 2])
+}
+
+/// Steps per second of env `name` alone under random actions, over `n` steps (resets included;
+/// median of [`REPEATS`]).
 fn single_env_rate(name: &str, n: usize) -> Result<f64> {
     let mut env = make(name)?;
     let actions = random_actions(&env.action_space());
     let mut obs = env.reset(Some(0));
-    let start = Instant::now();
-    for t in 0..n {
-        let out = env.step_into(&actions[t % actions.len()], &mut obs)?;
-        if out.done() {
-            env.reset_into(None, &mut obs);
+    median_rate(|| {
+        let start = Instant::now();
+        for t in 0..n {
+            let out = env.step_into(&actions[t % actions.len()], &mut obs)?;
+            if out.done() {
+                env.reset_into(None, &mut obs);
+            }
         }
-    }
-    Ok(n as f64 / start.elapsed().as_secs_f64())
+        Ok(n as f64 / start.elapsed().as_secs_f64())
+    })
 }
 
 /// Env steps per second (summed over the copies, auto-resets included) of a [`VecEnv`] of 8
-/// copies of `name` over `rounds` vectorized steps, stepped sequentially or in parallel.
+/// copies of `name` over `rounds` vectorized steps, stepped sequentially or in parallel
+/// (median of [`REPEATS`]).
 fn vec_env_rate(name: &str, parallel: bool, rounds: usize) -> Result<f64> {
     let width = 8;
     let mut envs = VecEnv::new(|| make(name), width, 0)?;
     envs.set_parallel(parallel);
     let actions = random_actions(&envs.action_space());
     let batches: Vec<&[Action]> = actions.chunks(width).collect();
-    let start = Instant::now();
-    for r in 0..rounds {
-        std::hint::black_box(envs.step(batches[r % batches.len()])?);
-    }
-    Ok((rounds * width) as f64 / start.elapsed().as_secs_f64())
+    median_rate(|| {
+        let start = Instant::now();
+        for r in 0..rounds {
+            std::hint::black_box(envs.step(batches[r % batches.len()])?);
+        }
+        Ok((rounds * width) as f64 / start.elapsed().as_secs_f64())
+    })
 }
 
 /// The table of [`single_env_rate`] and [`vec_env_rate`] for the envs `names` picks.
