@@ -26,6 +26,11 @@ cell's request, so a problem can be reported one cell late.)
 
 Before a run, the repository's Cargo.lock is copied into evcxr's build folder (the `tmpdir` of
 `evcxr.toml`), so the notebooks build rlbook's dependencies at the versions its tests use.
+
+Every notebook must declare the same `:dep` lines: evcxr's build folder holds one scratch crate,
+and a notebook that adds, drops or changes a dependency (or a feature of one) changes its
+feature set and makes cargo rebuild rlbook and half its dependencies (minutes, on 2 cores) for
+that notebook and again for the next. The check runs before any kernel starts.
 """
 
 import argparse
@@ -156,6 +161,30 @@ def pin_evcxr_lockfile(notebook_dir):
         shutil.copyfile(lock, crate / "Cargo.lock")
 
 
+def dep_lines(path):
+    """The `:dep` lines of a notebook, in order."""
+    nb = nbformat.read(path, as_version=4)
+    return [
+        line.strip()
+        for cell in nb.cells
+        if cell.cell_type == "code"
+        for line in cell.source.splitlines()
+        if line.strip().startswith(":dep")
+    ]
+
+
+def dependency_mismatches(paths):
+    """One message per notebook whose `:dep` lines differ from the first notebook's."""
+    reference, *others = paths
+    expected = dep_lines(reference)
+    return [
+        f"{p.name}: its :dep lines differ from {reference.name}'s (every notebook must declare "
+        f"the same ones, or evcxr rebuilds the crate): {dep_lines(p)} vs {expected}"
+        for p in others
+        if dep_lines(p) != expected
+    ]
+
+
 def run(path, args):
     pin_evcxr_lockfile(path.parent)
     nb = nbformat.read(path, as_version=4)
@@ -221,6 +250,11 @@ def main():
     paths = args.notebooks or sorted((ROOT / "notebooks").glob("*.ipynb"))
     if not paths:
         print("notebooks: none found")
+        return 1
+    mismatches = dependency_mismatches(sorted((ROOT / "notebooks").glob("*.ipynb")))
+    if mismatches:
+        for m in mismatches:
+            print(f"notebooks: {m}")
         return 1
     passed, failed = 0, 0
     total = time.monotonic()
