@@ -486,7 +486,7 @@ fn train_ppo_writes_its_diagnostics() {
         "1536 steps = 3 updates of 4 × 128"
     );
     let o = rlbook(&["train", "ppo", "--resume", out.to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("do not checkpoint yet"));
+    assert!(!o.status.success() && stderr(&o).contains("PPO runs cannot be resumed"));
     let _ = std::fs::remove_dir_all(out);
 }
 

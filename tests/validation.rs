@@ -400,7 +400,7 @@ fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
         ),
         (
             v(&["train", "dyna-q", "--resume", dir]),
-            "Dyna-Q runs do not checkpoint",
+            "Dyna-Q runs cannot be resumed",
         ),
         (
             v(&["train", "reinforce", "--planning-steps", "5"]),

@@ -271,6 +271,21 @@ impl TrainArgs {
         ]
     }
 
+    /// Fails if `--resume` was given to `algorithm` (shown as `display`, e.g. "Dyna-Q"), whose
+    /// runs keep no optimizer or rollout state to continue from.
+    fn refuse_resume(&self, algorithm: &str, display: &str) -> Result<()> {
+        match self.resume {
+            Some(_) => Err(Error::invalid(
+                "--resume",
+                algorithm,
+                format!(
+                    "{display} runs cannot be resumed; resume works for reinforce, npg and trpo"
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// Fails on the first given flag that `algorithm` does not take, naming the ones it does.
     fn accept_only(&self, algorithm: &str, takes: &[&str]) -> Result<()> {
         match self
@@ -561,15 +576,10 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 /// PPO: CleanRL's configuration (the rl-zoo-style one on Pendulum), `--steps` total steps.
-/// Writes metrics.csv and summary.json; PPO runs do not checkpoint yet.
+/// Writes metrics.csv, summary.json and checkpoint.json (the final policy with its observation
+/// normalizer, for `rlbook eval`); PPO runs cannot be resumed.
 fn train_ppo(args: &TrainArgs) -> Result<()> {
-    if args.resume.is_some() {
-        return Err(Error::invalid(
-            "--resume",
-            "ppo",
-            "PPO runs do not checkpoint yet; resume works for reinforce, npg and trpo",
-        ));
-    }
+    args.refuse_resume("ppo", "PPO")?;
     args.accept_only(
         "ppo",
         &[
@@ -638,13 +648,7 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
 /// the Dyna maze, Sutton & Barto's Figure 8.2 settings). Writes metrics.csv (one row per
 /// episode) and summary.json; Dyna runs do not checkpoint.
 fn train_dyna(args: &TrainArgs) -> Result<()> {
-    if args.resume.is_some() {
-        return Err(Error::invalid(
-            "--resume",
-            "dyna-q",
-            "Dyna-Q runs do not checkpoint; resume works for reinforce, npg and trpo",
-        ));
-    }
+    args.refuse_resume("dyna-q", "Dyna-Q")?;
     args.accept_only(
         "dyna-q",
         &[
@@ -716,13 +720,7 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
 /// IterVAML and MLE step losses, the value error, the greedy policy's true return) and
 /// summary.json; nothing to resume.
 fn train_itervaml(args: &TrainArgs) -> Result<()> {
-    if args.resume.is_some() {
-        return Err(Error::invalid(
-            "--resume",
-            "itervaml",
-            "IterVAML runs do not checkpoint; resume works for reinforce, npg and trpo",
-        ));
-    }
+    args.refuse_resume("itervaml", "IterVAML")?;
     args.accept_only("itervaml", &["--per-pair", "--blocks", "--iters"])?;
     let config = rlbook::experiments::ch06::IterVamlRunConfig {
         seed: args.seed.unwrap_or(1),
@@ -910,13 +908,7 @@ fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
 fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
     use rlbook::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
     use rlbook::mbrl::learned_model::RewardSource;
-    if args.resume.is_some() {
-        return Err(Error::invalid(
-            "--resume",
-            "dyna",
-            "Dyna runs do not checkpoint; resume works for reinforce, npg and trpo",
-        ));
-    }
+    args.refuse_resume("dyna", "Dyna")?;
     args.accept_only(
         "dyna",
         &[
