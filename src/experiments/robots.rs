@@ -83,8 +83,8 @@ pub struct RobotTask {
 // ANCHOR: robot_tasks
 /// The robots, in the chapter's order. PPO uses [`PpoConfig::for_env`] (what `rlbook train ppo
 /// --env NAME` uses); TRPO is chapter 3's ([`ReinforceConfig::trpo`]: δ = 0.01, 32-unit networks,
-/// γ = 0.99; on the pendulum γ = 0.9 and δ = 0.02) with GAE(0.97) advantages, a step budget and
-/// as many episodes per batch as the task needs.
+/// γ = 0.99; on the pendulum γ = 0.9 and δ = 0.02; on the hopper γ = 0.995) with GAE(0.97)
+/// advantages, a step budget and as many episodes per batch as the task needs.
 pub fn tasks() -> Vec<RobotTask> {
     let trpo = |env: &str, env_steps: usize, episodes: usize| ReinforceConfig {
         iterations: usize::MAX,
@@ -123,7 +123,12 @@ pub fn tasks() -> Vec<RobotTask> {
         RobotTask {
             env: "robot-hopper",
             ppo: PpoConfig::for_env("robot-hopper"),
-            trpo: trpo("robot-hopper", 1_000_000, 20),
+            // γ = 0.995 for both learners, as PPO's (see `PpoConfig::for_env`): under 0.99
+            // TRPO's seed 3 fell after 388 steps on average; under 0.995 it stays up for all 1000.
+            trpo: ReinforceConfig {
+                gamma: 0.995,
+                ..trpo("robot-hopper", 1_000_000, 20)
+            },
             target: Target::StaysUp(0.5),
         },
     ]

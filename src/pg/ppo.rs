@@ -160,9 +160,10 @@ impl PpoConfig {
     }
 
     /// The settings `rlbook train ppo --env NAME` starts from: [`PpoConfig::pendulum`] for the
-    /// pendulums (classic and rapier), [`PpoConfig::mujoco`] for the rapier reacher and hopper,
-    /// and CleanRL's discrete-action defaults otherwise (without the entropy bonus on the rapier
-    /// cart-pole); the budgets are the ones the book's results use (see `experiments::robots`).
+    /// pendulums (classic and rapier), [`PpoConfig::mujoco`] for the rapier reacher and hopper
+    /// (on the hopper with γ = 0.995), and CleanRL's discrete-action defaults otherwise (without
+    /// the entropy bonus on the rapier cart-pole); the budgets are the ones the book's results use
+    /// (see `experiments::robots`).
     pub fn for_env(env: &str) -> Self {
         let id = crate::env::make(env).map(|e| e.id().to_string());
         match id.as_deref().unwrap_or(env) {
@@ -189,9 +190,16 @@ impl PpoConfig {
                 total_steps: 300_000,
                 ..PpoConfig::mujoco(env)
             },
-            // CleanRL's 1M steps. Twice the budget was tried and the deterministic policies then
-            // fell sooner (mean healthy length 320–510 of 1000 against 270–640 at 1M).
-            "RapierHopper-v0" => PpoConfig::mujoco(env),
+            // CleanRL's 1M steps, with γ = 0.995. Under γ = 0.99 (a horizon of ~100 steps,
+            // 0.8 s) a fall hundreds of steps later costs little against speed now: seed 2's
+            // policy fell after 272 steps on average. γ = 0.999 (the episode's 1000 steps) makes
+            // standing still the safest policy (seed 2: 1000 steps, −0.1 m); 0.997 shuffles
+            // (1000 steps, 2.5 m); 0.995 hops (724 steps, 12.3 m). Twice the budget at γ = 0.99
+            // made the deterministic policies fall sooner, not later.
+            "RapierHopper-v0" => PpoConfig {
+                gamma: 0.995,
+                ..PpoConfig::mujoco(env)
+            },
             _ => PpoConfig {
                 env: env.into(),
                 ..PpoConfig::default()
