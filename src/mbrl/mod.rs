@@ -21,3 +21,6 @@ pub mod itervaml;
 pub mod learned_model;
 pub mod model;
 pub mod vaml;
+
+/// PAML on a continuous linear system with REINFORCE planning (chapter 7, part B).
+pub mod paml_linear;
