@@ -1,11 +1,20 @@
-//! Chapter 7, part B: PAML on our linear system with REINFORCE planning.
+//! Chapter 7, part B: PAML on our rotating linear system with REINFORCE planning. The lecture's
+//! claims, with fixed seeds: the PAML loss's gradient is what the code says it is; the loss
+//! vanishes (up to the two estimators' noise) at the true model; and in a class too small for
+//! the system, MLE predicts the next state better while PAML's policy earns more.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
+use rlbook::experiments::ch05::mean_se;
+use rlbook::experiments::ch07_linear::{compare, final_return};
 use rlbook::mbrl::paml_linear::{
-    paml_loss, paml_loss_grad, reinforce_gradient, ModelNoise, RotatingSystem, SharedRotationClass,
+    closed_loop, paml_loss, paml_loss_grad, reinforce_gradient, ModelFit, ModelNoise,
+    PamlLinearConfig, RotatingSystem, SharedRotationClass,
 };
 
 /// The analytic `∇_φ L` against central differences of `L` at an arbitrary model and gain.
+/// `L` is a polynomial in `φ` of degree about `4H`, smooth at this scale: central differences
+/// with `h = 10⁻⁵` are accurate to `O(h² L''') + O(ε_mach L / h)`, both below `10⁻⁶` of the
+/// gradient's scale here, so `10⁻⁵ · (1 + max|∇L|)` leaves a margin of ten.
 #[test]
 fn paml_gradient_matches_finite_differences() {
     let system = RotatingSystem::new(6).unwrap();
@@ -19,6 +28,7 @@ fn paml_gradient_matches_finite_differences() {
     let noise = ModelNoise::draw(&real.starts(), 8, system.horizon, &mut rng).unwrap();
     let (loss, grad) = paml_loss_grad(&system, &model, &k, &g_real, &noise).unwrap();
     assert!((loss - paml_loss(&system, &model, &k, &g_real, &noise)).abs() <= 1e-9 * loss);
+    assert!(grad.amax() > 0.0, "the loss must depend on the model");
     let h = 1e-5;
     for c in 0..class.n_params() {
         let mut plus = model.clone();
@@ -34,4 +44,162 @@ fn paml_gradient_matches_finite_differences() {
             grad[c]
         );
     }
+}
+
+/// In `D = 2` the class holds the truth. There both gradient estimates are unbiased for the
+/// same `∇J` (same estimator, same start states, same dynamics), so `E[L] = tr Cov(ĝ_real) +
+/// tr Cov(ĝ_model)`. `ĝ_real` averages `B = 20` independent sub-batch estimates, so
+/// `tr Cov(ĝ_real) ≈ tr S / B` with `S` their sample covariance; the model's estimate over the
+/// same number of episodes has the same covariance, so `E[L] ≈ 2 tr S / B`. `L / E[L]` is a
+/// weighted sum of four squared near-Gaussians with mean 1; even with one dominant term
+/// `P(χ²₁ > 5) = 0.025`, so `L ≤ 5 E[L]` is the tolerance. A model turning the wrong way
+/// (`w → −w`) must miss by more than four times that tolerance.
+#[test]
+fn paml_loss_vanishes_at_the_true_model() {
+    let system = RotatingSystem::new(2).unwrap();
+    let truth = system.as_model().unwrap();
+    // At K = 0 the true gradient asks for a counter-rotation, which a wrong-way model reverses.
+    let k = DMatrix::zeros(2, 2);
+    let mut rng = rlbook::seeded(11);
+    let (batches, per_batch) = (20, 100);
+    let mut starts = Vec::new();
+    let estimates: Vec<DVector<f64>> = (0..batches)
+        .map(|_| {
+            let real = system.rollouts(&k, per_batch, &mut rng).unwrap();
+            starts.extend(real.starts());
+            reinforce_gradient(&real, system.policy_std)
+        })
+        .collect();
+    let g_real = estimates.iter().fold(DVector::zeros(4), |s, g| s + g) / batches as f64;
+    let trace_s = estimates
+        .iter()
+        .map(|g| (g - &g_real).norm_squared())
+        .sum::<f64>()
+        / (batches - 1) as f64;
+    let expected = 2.0 * trace_s / batches as f64;
+    let noise = ModelNoise::draw(&starts, batches * per_batch, system.horizon, &mut rng).unwrap();
+    let at_truth = paml_loss(&system, &truth, &k, &g_real, &noise);
+    assert!(
+        at_truth <= 5.0 * expected,
+        "L at the true model {at_truth} vs its noise level E[L] ≈ {expected}"
+    );
+    let mut wrong = truth.clone();
+    wrong.phi[1] = -wrong.phi[1];
+    let at_wrong = paml_loss(&system, &wrong, &k, &g_real, &noise);
+    assert!(
+        at_wrong > 20.0 * expected,
+        "L at the wrong-way model {at_wrong} vs the noise level {expected}"
+    );
+}
+
+/// The lesson, on the chapter's system (`D = 10`) with 6 seeds and 8 rounds: paired by seed,
+/// MLE's last model has the lower one-step MSE on all coordinates and PAML's policy the higher
+/// true return. Each claim is a one-sided paired t-test at 5%: the mean difference must exceed
+/// `t_{0.95, 5} = 2.015` standard errors.
+#[test]
+fn mle_predicts_better_paml_plans_better() {
+    let config = PamlLinearConfig {
+        iterations: 8,
+        ..PamlLinearConfig::default()
+    };
+    let cmp = compare(&config, &[1, 2, 3, 4, 5, 6]).unwrap();
+    let t = 2.015;
+    let (dj, dj_se) = cmp.paired(final_return);
+    assert!(dj > t * dj_se, "PAML − MLE final return {dj} ± {dj_se}");
+    let (dm, dm_se) = cmp.paired(|r| r.mse_all);
+    assert!(dm > t * dm_se, "PAML − MLE one-step MSE {dm} ± {dm_se}");
+    // Both improve on doing nothing.
+    let j0 = config.system.true_return(&DMatrix::zeros(2, 2));
+    for fit in ModelFit::ALL {
+        let (j, _) = mean_se(&cmp.stat(fit, final_return));
+        assert!(j > j0, "{} ends at {j}, below K = 0's {j0}", fit.label());
+    }
+}
+
+/// The same seed gives bitwise the same run.
+#[test]
+fn closed_loop_is_deterministic() {
+    let config = PamlLinearConfig {
+        iterations: 2,
+        ..PamlLinearConfig::default()
+    };
+    let a = closed_loop(&config, ModelFit::Paml, 7).unwrap();
+    let b = closed_loop(&config, ModelFit::Paml, 7).unwrap();
+    let bits = |r: &rlbook::mbrl::paml_linear::ClosedLoopRun| {
+        r.true_returns
+            .iter()
+            .chain(r.model.phi.iter())
+            .chain(r.gain.iter())
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_ne!(
+        a.true_returns,
+        closed_loop(&config, ModelFit::Paml, 8)
+            .unwrap()
+            .true_returns
+    );
+}
+
+/// Bad inputs are refused with an error naming the field.
+#[test]
+fn bad_inputs_are_refused_by_name() {
+    let named = |e: rlbook::Error, field: &str| {
+        let msg = e.to_string();
+        assert!(msg.starts_with(&format!("{field} = ")), "{msg}");
+    };
+    named(RotatingSystem::new(3).unwrap_err(), "dim");
+    named(RotatingSystem::new(1).unwrap_err(), "dim");
+    let mut system = RotatingSystem::new(4).unwrap();
+    system.decay[0] = 1.0;
+    named(system.validate().unwrap_err(), "decay");
+    let mut system = RotatingSystem::new(4).unwrap();
+    system.policy_std = 0.0;
+    named(system.validate().unwrap_err(), "policy_std");
+    let system = RotatingSystem::new(4).unwrap();
+    named(
+        system
+            .rollouts(&DMatrix::zeros(1, 2), 3, &mut rlbook::seeded(1))
+            .unwrap_err(),
+        "K",
+    );
+    for (field, config) in [
+        (
+            "real_episodes",
+            PamlLinearConfig {
+                real_episodes: 1,
+                ..PamlLinearConfig::default()
+            },
+        ),
+        (
+            "iterations",
+            PamlLinearConfig {
+                iterations: 0,
+                ..PamlLinearConfig::default()
+            },
+        ),
+        (
+            "policy_lr",
+            PamlLinearConfig {
+                policy_lr: -1.0,
+                ..PamlLinearConfig::default()
+            },
+        ),
+    ] {
+        named(closed_loop(&config, ModelFit::Mle, 1).unwrap_err(), field);
+    }
+    let k = DMatrix::zeros(2, 2);
+    let real = system.rollouts(&k, 3, &mut rlbook::seeded(1)).unwrap();
+    let model = SharedRotationClass { dim: 4 }.fit_mle(&real).unwrap();
+    let noise =
+        ModelNoise::draw(&real.starts(), 3, system.horizon, &mut rlbook::seeded(2)).unwrap();
+    named(
+        paml_loss_grad(&system, &model, &k, &DVector::zeros(3), &noise).unwrap_err(),
+        "real_gradient",
+    );
+    named(
+        SharedRotationClass { dim: 2 }.fit_mle(&real).unwrap_err(),
+        "data",
+    );
 }

@@ -8,6 +8,7 @@ pub mod ch03;
 pub mod ch04;
 pub mod ch05;
 pub mod ch06;
+pub mod ch07_linear;
 pub mod robots;
 
 use std::path::{Path, PathBuf};
@@ -182,6 +183,12 @@ pub const FIGURES: &[FigureSpec] = &[
         about: "Ch. 5: distribution mismatch of the learned pendulum models: k-step error vs k, and (θ, θ̇) after 1, 5, 20 model steps vs the true env",
         cost: Cost::Light,
         make: dyna_mismatch,
+    },
+    FigureSpec {
+        name: "paml_linear",
+        about: "Ch. 7: MLE vs PAML on our rotating linear system (2 of 10 dimensions matter), REINFORCE planning in the model, exact true return per round, 8 seeds, and the table with one-step MSEs",
+        cost: Cost::Light,
+        make: paml_linear,
     },
 ];
 
@@ -639,5 +646,16 @@ fn dyna_mismatch(out: &Path) -> Result<Vec<PathBuf>> {
             )?,
         )?,
         save_text(out, "dyna_mismatch.md", &ch05::mismatch_table(&m))?,
+    ])
+}
+
+fn paml_linear(out: &Path) -> Result<Vec<PathBuf>> {
+    let cmp = ch07_linear::compare(
+        &crate::mbrl::paml_linear::PamlLinearConfig::default(),
+        &ch07_linear::FIGURE_SEEDS,
+    )?;
+    Ok(vec![
+        save_figure(out, "paml_linear.svg", &ch07_linear::figure(&cmp)?)?,
+        save_text(out, "paml_linear.md", &ch07_linear::table(&cmp))?,
     ])
 }

@@ -1,0 +1,153 @@
+//! Chapter 7, part B: MLE against PAML on our rotating linear system
+//! ([`crate::mbrl::paml_linear::RotatingSystem`]), with REINFORCE planning in the model and the
+//! exact true return of the policy after every round.
+//!
+//! Every seed runs both methods from the same seed (their real data part ways after the first
+//! plan); the seeds run in parallel without the thread count changing a bit of the result.
+
+use rayon::prelude::*;
+
+use crate::error::Result;
+use crate::experiments::ch05::mean_se;
+use crate::mbrl::paml_linear::{closed_loop, ClosedLoopRun, ModelFit, PamlLinearConfig};
+use crate::plot::{learning_curves, Curve, Figure};
+
+/// The figure's seeds.
+pub const FIGURE_SEEDS: [u64; 8] = [1, 2, 3, 4, 5, 6, 7, 8];
+
+/// Both methods' runs, one per seed, in [`ModelFit::ALL`] order.
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// The settings.
+    pub config: PamlLinearConfig,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// `(method, one run per seed)`.
+    pub runs: Vec<(ModelFit, Vec<ClosedLoopRun>)>,
+}
+
+/// Runs [`closed_loop`] for both methods and every seed.
+pub fn compare(config: &PamlLinearConfig, seeds: &[u64]) -> Result<Comparison> {
+    let runs = ModelFit::ALL
+        .iter()
+        .map(|&fit| {
+            let per_seed = seeds
+                .par_iter()
+                .map(|&s| closed_loop(config, fit, s))
+                .collect::<Result<Vec<_>>>()?;
+            Ok((fit, per_seed))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Comparison {
+        config: config.clone(),
+        seeds: seeds.to_vec(),
+        runs,
+    })
+}
+
+impl Comparison {
+    /// The runs of one method.
+    pub fn of(&self, fit: ModelFit) -> &[ClosedLoopRun] {
+        self.runs
+            .iter()
+            .find(|(f, _)| *f == fit)
+            .map(|(_, r)| r.as_slice())
+            .unwrap_or(&[])
+    }
+
+    /// The mean ± standard error over seeds of the paired difference `f(PAML run) − f(MLE run)`
+    /// (both runs of a pair share their seed).
+    pub fn paired(&self, f: impl Fn(&ClosedLoopRun) -> f64) -> (f64, f64) {
+        let d: Vec<f64> = self
+            .of(ModelFit::Paml)
+            .iter()
+            .zip(self.of(ModelFit::Mle))
+            .map(|(p, m)| f(p) - f(m))
+            .collect();
+        mean_se(&d)
+    }
+
+    /// One statistic of every run of a method.
+    pub fn stat(&self, fit: ModelFit, f: impl Fn(&ClosedLoopRun) -> f64) -> Vec<f64> {
+        self.of(fit).iter().map(f).collect()
+    }
+}
+
+/// The final true return of a run.
+pub fn final_return(run: &ClosedLoopRun) -> f64 {
+    *run.true_returns
+        .last()
+        .expect("at least the initial return")
+}
+
+/// The learning curves: the exact true return `J(K)` after every round, mean ± one standard
+/// deviation over seeds, MLE and PAML.
+pub fn figure(cmp: &Comparison) -> Result<Figure> {
+    let curves = cmp
+        .runs
+        .iter()
+        .map(|(fit, runs)| {
+            let xs = (0..=cmp.config.iterations).map(|i| i as f64).collect();
+            Curve::new(
+                fit.label(),
+                xs,
+                runs.iter().map(|r| r.true_returns.clone()).collect(),
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    learning_curves(
+        &format!(
+            "True return while planning in a learned model, D = {} (2 dimensions matter)",
+            cmp.config.system.dim()
+        ),
+        "round (collect real episodes, fit the model, plan with REINFORCE in it)",
+        "true return J(K) (exact)",
+        &curves,
+    )
+}
+
+/// The table: final true return and the last model's one-step MSE (all coordinates and the
+/// relevant pair), mean ± standard error over seeds, and the paired difference PAML − MLE.
+pub fn table(cmp: &Comparison) -> String {
+    let c = &cmp.config;
+    let system = &c.system;
+    let j0 = system.true_return(&nalgebra::DMatrix::zeros(2, 2));
+    let mut t = format!(
+        "Our own system (`RotatingSystem::new({})`): ρ = {}, ω = π/2, H = {}, policy noise σ_a = \
+         {}. {} rounds of {} real episodes, PAML {} Adam steps on {} model episodes, {} REINFORCE \
+         planning steps on {} model episodes each. The policy K = 0 has J = {j0:.2}. Mean ± \
+         standard error over {} seeds ({:?}); MSEs of the last model on {} fresh real episodes of \
+         the final policy.\n\n\
+         | model fit | final true return J(K) | one-step MSE, all coordinates | one-step MSE, relevant pair |\n\
+         |---|---:|---:|---:|\n",
+        system.dim(),
+        system.rho,
+        system.horizon,
+        system.policy_std,
+        c.iterations,
+        c.real_episodes,
+        c.paml_steps,
+        c.model_episodes,
+        c.planning_steps,
+        c.planning_episodes,
+        cmp.seeds.len(),
+        cmp.seeds,
+        c.real_episodes,
+    );
+    for &fit in &ModelFit::ALL {
+        let (j, j_se) = mean_se(&cmp.stat(fit, final_return));
+        let (m, m_se) = mean_se(&cmp.stat(fit, |r| r.mse_all));
+        let (mr, mr_se) = mean_se(&cmp.stat(fit, |r| r.mse_relevant));
+        t.push_str(&format!(
+            "| {} | {j:.2} ± {j_se:.2} | {m:.3} ± {m_se:.3} | {mr:.3} ± {mr_se:.3} |\n",
+            fit.label()
+        ));
+    }
+    let (dj, dj_se) = cmp.paired(final_return);
+    let (dm, dm_se) = cmp.paired(|r| r.mse_all);
+    let (dr, dr_se) = cmp.paired(|r| r.mse_relevant);
+    t.push_str(&format!(
+        "| PAML − MLE (paired by seed) | {dj:+.2} ± {dj_se:.2} | {dm:+.3} ± {dm_se:.3} | {dr:+.3} ± {dr_se:.3} |\n"
+    ));
+    t
+}
