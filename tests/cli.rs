@@ -553,3 +553,50 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
     assert!(!o.status.success());
     assert!(stderr(&o).contains("known or model"), "{}", stderr(&o));
 }
+
+#[test]
+fn train_paml_linear() {
+    let out = temp_dir("paml-linear");
+    let o = rlbook(&[
+        "train",
+        "paml-linear",
+        "--model",
+        "mle",
+        "--iters",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("paml-linear (MLE)"), "{}", stdout(&o));
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().next(), Some("round,true_return"));
+    assert_eq!(
+        csv.lines().count(),
+        1 + 3,
+        "the initial return and one row per round"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["algorithm"], "paml-linear");
+    assert_eq!(summary["config"]["model"], "mle");
+    assert_eq!(summary["config"]["closed_loop"]["iterations"], 2);
+    let _ = std::fs::remove_dir_all(&out);
+
+    // One-line refusals naming the flag or the value.
+    for (args, names) in [
+        (vec!["--kappa", "0.1"], "--kappa"),
+        (vec!["--model", "linear"], "mle or paml"),
+        (vec!["--iters", "0"], "iterations"),
+    ] {
+        let o = rlbook(&[&["train", "paml-linear"][..], &args[..]].concat());
+        assert!(!o.status.success());
+        let err = stderr(&o);
+        assert!(
+            err.contains(names) && err.trim().lines().count() == 1,
+            "{err}"
+        );
+    }
+}

@@ -136,6 +136,9 @@ enum Algorithm {
     /// Dyna with a learned continuous model (--model linear, mlp or true): TRPO planning on
     /// imagined episodes from visited states, on a pendulum (chapter 5).
     Dyna,
+    /// MLE or PAML (--model mle or paml) with REINFORCE planning on chapter 7's rotating
+    /// linear system.
+    PamlLinear,
 }
 
 #[derive(clap::Args)]
@@ -202,6 +205,7 @@ struct TrainArgs {
     #[arg(long, allow_hyphen_values = true)]
     epsilon: Option<f64>,
     /// Dyna-Q: the learned model, mle (counts) or last-seen (Sutton & Barto's) [default: mle].
+    /// paml-linear: how the model is fitted, mle or paml [default: paml].
     #[arg(long)]
     model: Option<String>,
     /// Dyna-Q+: the exploration bonus weight κ in r + κ√τ [default: 0, plain Dyna-Q].
@@ -443,6 +447,7 @@ fn train(args: TrainArgs) -> Result<()> {
         Algorithm::DynaQ => train_dyna(&args),
         Algorithm::Itervaml => train_itervaml(&args),
         Algorithm::Dyna => train_continuous_dyna(&args),
+        Algorithm::PamlLinear => train_paml_linear(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
             args.accept_only("reinforce, npg and trpo", REINFORCE_FLAGS)?;
             let (mut agent, out) = match &args.resume {
@@ -519,6 +524,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     Algorithm::DynaQ => "dyna-q",
                     Algorithm::Itervaml => "itervaml",
                     Algorithm::Dyna => "dyna",
+                    Algorithm::PamlLinear => "paml-linear",
                 };
                 if algorithm != named {
                     return Err(Error::invalid(
@@ -759,6 +765,67 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
         logs.len(),
         last.value_error,
         last.greedy_return,
+        out.display()
+    );
+    Ok(())
+}
+
+/// Chapter 7's closed loop on the rotating linear system: `--model mle` or `paml` [default:
+/// paml], `--iters` rounds, `--episodes` real episodes per round, `--planning-steps` REINFORCE
+/// steps in the model per round. Writes metrics.csv (the exact true return per round) and
+/// summary.json; nothing to resume.
+fn train_paml_linear(args: &TrainArgs) -> Result<()> {
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "paml-linear",
+            "paml-linear runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
+    args.accept_only(
+        "paml-linear",
+        &["--model", "--iters", "--episodes", "--planning-steps"],
+    )?;
+    use rlbook::mbrl::paml_linear::{closed_loop, ModelFit, PamlLinearConfig};
+    let fit = match &args.model {
+        Some(name) => ModelFit::parse(name)?,
+        None => ModelFit::Paml,
+    };
+    let d = PamlLinearConfig::default();
+    let config = PamlLinearConfig {
+        iterations: args.iters.unwrap_or(d.iterations),
+        real_episodes: args.episodes.unwrap_or(d.real_episodes),
+        planning_steps: args.planning_steps.unwrap_or(d.planning_steps),
+        ..d
+    };
+    let seed = args.seed.unwrap_or(1);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let started = std::time::Instant::now();
+    let run = closed_loop(&config, fit, seed)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let final_return = *run.true_returns.last().expect("the initial return");
+    let summary = serde_json::json!({ "seed": seed, "model": fit, "closed_loop": config });
+    write_run(
+        &out,
+        "paml-linear",
+        &run.rounds(),
+        &summary,
+        final_return,
+        config.iterations * config.real_episodes * config.system.horizon,
+        wall_s,
+    )?;
+    println!(
+        "paml-linear ({}) on the rotating system, D = {}: true return {:.3} -> {final_return:.3} \
+         after {} rounds; one-step MSE {:.3} (relevant pair {:.3}) in {wall_s:.2} s -> {}",
+        fit.label(),
+        config.system.dim(),
+        run.true_returns[0],
+        config.iterations,
+        run.mse_all,
+        run.mse_relevant,
         out.display()
     );
     Ok(())

@@ -57,7 +57,7 @@ fn normals(n: usize, rng: &mut Rng) -> DVector<f64> {
 /// With `ρ > 1` the relevant pair spirals outwards unless the policy pushes back. The
 /// irrelevant dimensions start at (and stay in) their stationary spread `σ_irr / √(1 − λ_j²)`,
 /// several times the relevant one: most of the variance a model sees is theirs.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RotatingSystem {
     /// `ρ`, the relevant pair's growth per step.
     pub rho: f64,
@@ -757,7 +757,8 @@ pub fn paml_loss(
 }
 
 /// How the closed loop fits its model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ModelFit {
     /// Maximum likelihood on all real transitions so far.
     Mle,
@@ -777,10 +778,19 @@ impl ModelFit {
             ModelFit::Paml => "PAML",
         }
     }
+
+    /// `mle` or `paml` (any case).
+    pub fn parse(name: &str) -> Result<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "mle" => Ok(ModelFit::Mle),
+            "paml" => Ok(ModelFit::Paml),
+            _ => Err(Error::invalid("model", name, "must be mle or paml")),
+        }
+    }
 }
 
 /// The closed loop's settings ([`PamlLinearConfig::default`] is the chapter's).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PamlLinearConfig {
     /// The real system.
     pub system: RotatingSystem,
@@ -847,6 +857,36 @@ pub struct ClosedLoopRun {
     pub mse_all: f64,
     /// The same on the relevant pair only.
     pub mse_relevant: f64,
+}
+
+/// One round of a [`ClosedLoopRun`] as a metrics row: the round (0 = before any) and the exact
+/// true return of the policy after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoundLog {
+    /// The round.
+    pub round: usize,
+    /// `J(K)` after it.
+    pub true_return: f64,
+}
+
+impl crate::runlog::MetricsRow for RoundLog {
+    fn header() -> &'static [&'static str] {
+        &["round", "true_return"]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![self.round as f64, self.true_return]
+    }
+}
+
+impl ClosedLoopRun {
+    /// The rounds as metrics rows.
+    pub fn rounds(&self) -> Vec<RoundLog> {
+        self.true_returns
+            .iter()
+            .enumerate()
+            .map(|(round, &true_return)| RoundLog { round, true_return })
+            .collect()
+    }
 }
 
 // ANCHOR: closed_loop
