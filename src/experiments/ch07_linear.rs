@@ -9,7 +9,11 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::experiments::ch05::mean_se;
-use crate::mbrl::paml_linear::{closed_loop, ClosedLoopRun, ModelFit, PamlLinearConfig};
+use nalgebra::DMatrix;
+
+use crate::mbrl::paml_linear::{
+    closed_loop, ClosedLoopRun, ModelFit, PamlLinearConfig, RotatingSystem, ACT_DIM, RELEVANT,
+};
 use crate::plot::{learning_curves, Curve, Figure};
 
 /// The figure's seeds.
@@ -73,6 +77,27 @@ impl Comparison {
     }
 }
 
+/// The best linear gain and its return `J* = max_K J(K)`, by normalized gradient ascent on
+/// the exact return ([`crate::mbrl::paml_linear::RotatingSystem::true_return`], a smooth
+/// function of `K`) with central-difference gradients: 3000 steps of length `0.3 / (1 + ‖∇J‖)`
+/// from `K = 0` (on the chapter's system they end where the central-difference gradient is 0).
+pub fn optimal_gain(system: &RotatingSystem) -> (DMatrix<f64>, f64) {
+    let h = 1e-6;
+    let mut k = DMatrix::zeros(ACT_DIM, RELEVANT);
+    for _ in 0..3000 {
+        let grad = DMatrix::from_fn(ACT_DIM, RELEVANT, |r, c| {
+            let (mut plus, mut minus) = (k.clone(), k.clone());
+            plus[(r, c)] += h;
+            minus[(r, c)] -= h;
+            (system.true_return(&plus) - system.true_return(&minus)) / (2.0 * h)
+        });
+        let norm = grad.norm();
+        k += grad * (0.3 / (1.0 + norm));
+    }
+    let j = system.true_return(&k);
+    (k, j)
+}
+
 /// The final true return of a run.
 pub fn final_return(run: &ClosedLoopRun) -> f64 {
     *run.true_returns
@@ -111,11 +136,13 @@ pub fn figure(cmp: &Comparison) -> Result<Figure> {
 pub fn table(cmp: &Comparison) -> String {
     let c = &cmp.config;
     let system = &c.system;
-    let j0 = system.true_return(&nalgebra::DMatrix::zeros(2, 2));
+    let j0 = system.true_return(&DMatrix::zeros(ACT_DIM, RELEVANT));
+    let (_, j_star) = optimal_gain(system);
     let mut t = format!(
         "Our own system (`RotatingSystem::new({})`): ρ = {}, ω = π/2, H = {}, policy noise σ_a = \
          {}. {} rounds of {} real episodes, PAML {} Adam steps on {} model episodes, {} REINFORCE \
-         planning steps on {} model episodes each. The policy K = 0 has J = {j0:.2}. Mean ± \
+         planning steps on {} model episodes each. The policy K = 0 has J = {j0:.2}; the best linear gain (gradient ascent on the exact J) has \
+         J* = {j_star:.2}. Mean ± \
          standard error over {} seeds ({:?}); MSEs of the last model on {} fresh real episodes of \
          the final policy.\n\n\
          | model fit | final true return J(K) | one-step MSE, all coordinates | one-step MSE, relevant pair |\n\
