@@ -773,13 +773,7 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
 /// steps in the model per round. Writes metrics.csv (the exact true return per round) and
 /// summary.json; nothing to resume.
 fn train_paml_linear(args: &TrainArgs) -> Result<()> {
-    if args.resume.is_some() {
-        return Err(Error::invalid(
-            "--resume",
-            "paml-linear",
-            "paml-linear runs do not checkpoint; resume works for reinforce, npg and trpo",
-        ));
-    }
+    args.refuse_resume("paml-linear", "PAML (linear system)")?;
     args.accept_only(
         "paml-linear",
         &["--model", "--iters", "--episodes", "--planning-steps"],
