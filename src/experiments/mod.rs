@@ -8,6 +8,7 @@ pub mod ch03;
 pub mod ch04;
 pub mod ch05;
 pub mod ch06;
+pub mod ch07;
 pub mod robots;
 
 use std::path::{Path, PathBuf};

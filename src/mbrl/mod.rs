@@ -13,11 +13,13 @@
 //!    supremum in closed form for a linear `F`.
 //! 5. [`itervaml`]: IterVAML, approximate value iteration with a model fitted for each `V_k`.
 //!
-//! Policy-aware model learning (PAML) joins this tree as it is written.
+//! 6. [`paml`]: policy-aware model learning on finite MDPs, `min_w ‖∇J_P(π) − ∇J_P̂w(π)‖²`
+//!    over softmax-parameterized block models, with the loss's analytic gradient.
 
 pub mod dyna;
 pub mod dyna_continuous;
 pub mod itervaml;
 pub mod learned_model;
 pub mod model;
+pub mod paml;
 pub mod vaml;

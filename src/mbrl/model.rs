@@ -343,6 +343,39 @@ pub struct BlockModel {
 }
 
 impl BlockModel {
+    /// The model with block probabilities `q[x · A + a] = q_{x,a}`: one vector of `K`
+    /// probabilities (each in `[0, 1]`, summing to 1 within `1e-9`) per state-action pair.
+    pub fn from_q(class: &BlockClass, n_actions: usize, q: Vec<DVector<f64>>) -> Result<Self> {
+        let pairs = class.n_states() * n_actions;
+        if q.len() != pairs {
+            return Err(Error::invalid(
+                "q",
+                format!("{} rows", q.len()),
+                format!("must have one per state-action pair ({pairs})"),
+            ));
+        }
+        for (i, row) in q.iter().enumerate() {
+            let valid = row.len() == class.n_blocks()
+                && row.iter().all(|p| p.is_finite() && (0.0..=1.0).contains(p))
+                && (row.sum() - 1.0).abs() <= 1e-9;
+            if !valid {
+                return Err(Error::invalid(
+                    format!("q[{i}]"),
+                    format!("{:?}", row.as_slice()),
+                    format!(
+                        "must be a probability vector over the class's {} blocks",
+                        class.n_blocks()
+                    ),
+                ));
+            }
+        }
+        Ok(BlockModel {
+            class: class.clone(),
+            n_actions,
+            q,
+        })
+    }
+
     /// The class the model belongs to.
     pub fn class(&self) -> &BlockClass {
         &self.class

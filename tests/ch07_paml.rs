@@ -1,0 +1,272 @@
+//! Chapter 7 — policy-aware model learning on finite MDPs. The lecture's claims, checked:
+//!
+//! - the PAML loss `‖∇J_P(π) − ∇J_P̂(π)‖²` is 0 at `P̂ = P` and positive at a perturbed model;
+//! - its analytic gradient (through `(I − γP̂_π)⁻¹`) matches central finite differences;
+//! - gradient descent on it decreases it monotonically, and reaches 0 when `P` is representable;
+//! - closed loop with exact gradients: under aggregation PAML's policy improves at least as fast
+//!   as MLE's; with the tabular class the two agree;
+//! - the comparison: decision-aware models earn at least the MLE's return under aggregation,
+//!   and every method ties with the tabular class;
+//! - bad inputs are refused by name.
+//!
+//! Every random draw comes from a fixed seed; the tolerances are derived at each assert.
+
+use nalgebra::{DMatrix, DVector};
+use rand::RngExt;
+
+use rlbook::env::tabular::FiniteMdp;
+use rlbook::exact::logit_gradient;
+use rlbook::experiments::ch06::{chain, chain_classes};
+use rlbook::mbrl::model::{BlockClass, TransitionCounts};
+use rlbook::mbrl::paml::*;
+use rlbook::seeded;
+
+/// A softmax policy with logits `N(0, 1)` per entry, from `seed`.
+fn random_policy(n: usize, na: usize, seed: u64) -> DMatrix<f64> {
+    let mut rng = seeded(seed);
+    softmax_policy(&DMatrix::from_fn(n, na, |_, _| {
+        rng.random::<f64>() * 2.0 - 1.0
+    }))
+}
+
+/// The tabular model whose logits are `ln P` (floored at `1e-300` where `P = 0`).
+fn true_tabular(mdp: &FiniteMdp) -> SoftmaxBlockModel {
+    let class = BlockClass::tabular(mdp.n_states());
+    let mle = class
+        .fit_mle(&TransitionCounts::expected(mdp, 1.0))
+        .unwrap();
+    SoftmaxBlockModel::from_model(&mle, mdp.n_actions(), 1e-300).unwrap()
+}
+
+#[test]
+fn loss_is_zero_at_the_true_model_and_positive_when_perturbed() {
+    for (mdp, seed) in [(chain(), 1), (FiniteMdp::random(6, 3, 0.9, 7), 2)] {
+        let pi = random_policy(mdp.n_states(), mdp.n_actions(), seed);
+        let target = logit_gradient(&mdp, &pi).unwrap();
+        let exact = true_tabular(&mdp);
+        // P̂ reproduces P to ~1e-16 per entry (the 1e-300 floor is invisible), so the two
+        // gradients agree to a few ulps of their ~1e-1 entries: L ~ 1e-30, far below 1e-12.
+        let l0 = paml_loss(&exact, &mdp, &pi, &target).unwrap();
+        assert!(l0 <= 1e-12, "L(P) = {l0}");
+        // Perturb one pair's logits by 0.5: its next-state distribution moves by O(0.1), so
+        // the gradient moves by O(0.01) and L = O(1e-4) — far above 1e-12.
+        let mut logits = exact.logits().to_vec();
+        let x = mdp.n_states() / 2;
+        logits[x * mdp.n_actions()] = logits[x * mdp.n_actions()].map(|w| w.max(-5.0));
+        logits[x * mdp.n_actions()][0] += 2.0;
+        let perturbed =
+            SoftmaxBlockModel::from_logits(exact.class(), mdp.n_actions(), logits).unwrap();
+        let l1 = paml_loss(&perturbed, &mdp, &pi, &target).unwrap();
+        println!("L(P) = {l0:e}, L(perturbed) = {l1:e}");
+        assert!(l1 > 1e-6, "L(perturbed) = {l1}");
+    }
+}
+
+#[test]
+fn analytic_gradient_matches_central_differences() {
+    let cases = [
+        (chain(), chain_classes()[1].1.clone(), 3),
+        (chain(), chain_classes()[0].1.clone(), 4),
+        (
+            FiniteMdp::random(7, 3, 0.8, 11),
+            BlockClass::contiguous(7, 3).unwrap(),
+            5,
+        ),
+    ];
+    for (mdp, class, seed) in cases {
+        let (n, na) = (mdp.n_states(), mdp.n_actions());
+        let pi = random_policy(n, na, seed);
+        let target = logit_gradient(&mdp, &pi).unwrap();
+        let mut rng = seeded(seed + 100);
+        let logits = (0..n * na)
+            .map(|_| DVector::from_fn(class.n_blocks(), |_, _| rng.random::<f64>() * 2.0 - 1.0))
+            .collect();
+        let model = SoftmaxBlockModel::from_logits(&class, na, logits).unwrap();
+        let (loss, grad) = paml_loss_and_gradient(&model, &mdp, &pi, &target).unwrap();
+        assert_eq!(loss, paml_loss(&model, &mdp, &pi, &target).unwrap());
+        let h = 1e-5;
+        let mut worst: f64 = 0.0;
+        let scale = grad.iter().map(|g| g.amax()).fold(0.0, f64::max);
+        for i in 0..n * na {
+            for k in 0..class.n_blocks() {
+                let bump = |d: f64| {
+                    let mut l = model.logits().to_vec();
+                    l[i][k] += d;
+                    let m = SoftmaxBlockModel::from_logits(&class, na, l).unwrap();
+                    paml_loss(&m, &mdp, &pi, &target).unwrap()
+                };
+                let fd = (bump(h) - bump(-h)) / (2.0 * h);
+                worst = worst.max((fd - grad[i][k]).abs());
+            }
+        }
+        // The central difference errs by h²/6 |∂³L| + ε_mach |L| / h. The loss is a squared
+        // norm of O(0.3) entries whose logit derivatives are bounded (softmax's are ≤ 1/4), so
+        // |∂³L| = O(1) and both terms are ~1e-11 at h = 1e-5 (measured: ≤ 4e-12). 1e-9 leaves a
+        // 100× margin; a wrong derivation errs by the gradient's own size, ~1e-3 here.
+        println!("L = {loss:e}, max |∂L| = {scale:e}, worst FD error = {worst:e}");
+        assert!(
+            worst <= 1e-9,
+            "worst FD error {worst:e} (max |∂L| = {scale:e})"
+        );
+        assert!(
+            scale > 1e-4,
+            "a vanishing gradient would make the check vacuous"
+        );
+    }
+}
+
+#[test]
+fn fitting_decreases_the_loss_and_reaches_zero_in_the_tabular_class() {
+    let mdp = chain();
+    let pi = random_policy(mdp.n_states(), mdp.n_actions(), 1);
+    let target = logit_gradient(&mdp, &pi).unwrap();
+    for (name, class) in chain_classes() {
+        let start = SoftmaxBlockModel::uniform(&class, mdp.n_actions());
+        let config = PamlFitConfig {
+            // The tabular fit needs ~2500 steps from the uniform start; the aggregated one
+            // plateaus long before 500.
+            max_iters: if name == "tabular" { 3000 } else { 500 },
+            loss_tol: 1e-10,
+            ..PamlFitConfig::default()
+        };
+        let fit = fit_paml(&start, &mdp, &pi, &target, &config).unwrap();
+        let last = *fit.losses.last().unwrap();
+        println!(
+            "{name}: L {:e} -> {last:e} in {} steps ({} evaluations, {:?})",
+            fit.losses[0],
+            fit.losses.len() - 1,
+            fit.evaluations,
+            fit.stop
+        );
+        // The line search accepts only decreasing steps: monotone with no tolerance at all.
+        assert!(
+            fit.losses.windows(2).all(|w| w[1] < w[0]),
+            "{name}: not monotone"
+        );
+        assert_eq!(last, paml_loss(&fit.model, &mdp, &pi, &target).unwrap());
+        if name == "tabular" {
+            // P is representable, so the optimum is 0: the fit must get to the stopping
+            // tolerance, 1e-10, i.e. the model's gradient matches to 1e-5 in norm.
+            assert_eq!(fit.stop, PamlStop::Loss, "tabular fit stopped early");
+            assert!(last <= 1e-10);
+        } else {
+            // Aggregated: the model's visitation η is constant on each block (its columns of
+            // P̂_π are), so the true gradient is out of reach; the fit must still cut the
+            // loss well down from the uniform start (measured: by a factor 3.7).
+            assert!(
+                last < 0.5 * fit.losses[0],
+                "{name}: {last} from {}",
+                fit.losses[0]
+            );
+        }
+    }
+}
+
+#[test]
+fn closed_loop_paml_improves_at_least_as_fast_as_mle_and_they_agree_when_tabular() {
+    use rlbook::experiments::ch05::mean_se;
+    use rlbook::experiments::ch07::*;
+    let runs = 6;
+    let cells = closed_loop_sweep(&[Planner::Mle, Planner::Paml], ITERATIONS, runs, 1).unwrap();
+    let get = |class: &str, p: Planner| {
+        cells
+            .iter()
+            .find(|c| c.class == class && c.planner == p)
+            .unwrap()
+    };
+    // Aggregated: paired by initial policy, the PAML − MLE gap in true J at every iteration.
+    // "At least as fast" holds if the mean gap minus three standard errors is ≥ 0 at every
+    // iteration (a one-sided z-test at ~0.1% per iteration; the gaps at t = 0 are exactly 0).
+    let (mle, paml) = (
+        get("aggregated", Planner::Mle),
+        get("aggregated", Planner::Paml),
+    );
+    for t in 0..=ITERATIONS {
+        let gap: Vec<f64> = (0..runs)
+            .map(|r| paml.runs[r].true_return[t] - mle.runs[r].true_return[t])
+            .collect();
+        let (m, se) = mean_se(&gap);
+        assert!(m - 3.0 * se >= -1e-12, "t = {t}: gap {m} ± {se}");
+    }
+    let (j_mle, se_mle) = final_return(mle);
+    let (j_paml, se_paml) = final_return(paml);
+    println!("aggregated: MLE {j_mle:.4} ± {se_mle:.4}, PAML {j_paml:.4} ± {se_paml:.4}");
+    // And strictly better at the end: the final gap exceeds 3 standard errors of both means.
+    assert!(j_paml - j_mle > 3.0 * (se_mle.powi(2) + se_paml.powi(2)).sqrt());
+
+    // Tabular: the MLE is P itself, and PAML refits until its gradient matches the true one.
+    let (mle, paml) = (get("tabular", Planner::Mle), get("tabular", Planner::Paml));
+    let worst = (0..runs)
+        .flat_map(|r| {
+            let (a, b) = (&mle.runs[r].true_return, &paml.runs[r].true_return);
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max);
+    let first_loss = paml.runs.iter().map(|r| r.paml_loss[0]).fold(0.0, f64::max);
+    println!("tabular: max |J_PAML − J_MLE| = {worst:e}, largest first refit loss {first_loss:e}");
+    // With one PG step per refit, PAML's step differs from the true one only by its fit
+    // residual (gradient error √L ≤ 2e-3 after the first fit, larger for a warm refit of 40
+    // steps after a big policy move); the two runs drift apart mid-course and meet again at the
+    // optimum. Measured: at most 0.05 over the run, 5e-4 at the end. Assert 0.1 (3% of J*)
+    // over the run and 0.01 (0.3% of J*) at the end, per initial policy.
+    assert!(worst <= 0.1, "tabular planners disagree by {worst}");
+    for r in 0..runs {
+        let gap = mle.runs[r].true_return[ITERATIONS] - paml.runs[r].true_return[ITERATIONS];
+        assert!(gap.abs() <= 0.01, "run {r}: final gap {gap}");
+    }
+}
+
+#[test]
+fn bad_inputs_are_refused_by_name() {
+    let mdp = chain();
+    let (n, na) = (mdp.n_states(), mdp.n_actions());
+    let class = BlockClass::contiguous(n, 5).unwrap();
+    let pi = random_policy(n, na, 1);
+    let target = logit_gradient(&mdp, &pi).unwrap();
+    let model = SoftmaxBlockModel::uniform(&class, na);
+    let err = |r: rlbook::Result<f64>| r.unwrap_err().to_string();
+
+    let short = vec![DVector::zeros(5); 3];
+    let e = SoftmaxBlockModel::from_logits(&class, na, short).unwrap_err();
+    assert!(e.to_string().contains("logits"), "{e}");
+    let mut nan = vec![DVector::zeros(5); n * na];
+    nan[7][2] = f64::NAN;
+    let e = SoftmaxBlockModel::from_logits(&class, na, nan).unwrap_err();
+    assert!(e.to_string().contains("logits[7]"), "{e}");
+    let mle = class
+        .fit_mle(&TransitionCounts::expected(&mdp, 1.0))
+        .unwrap();
+    let e = SoftmaxBlockModel::from_model(&mle, na, 0.0).unwrap_err();
+    assert!(e.to_string().contains("floor"), "{e}");
+
+    let wrong = DMatrix::zeros(n, na + 1);
+    assert!(err(paml_loss(&model, &mdp, &pi, &wrong)).contains("target"));
+    let bad_pi = DMatrix::from_element(n, na, 0.7);
+    assert!(err(paml_loss(&model, &mdp, &bad_pi, &target)).contains("pi["));
+
+    let mut spec = mdp.to_spec();
+    spec.gamma = 1.0;
+    let undiscounted = FiniteMdp::new(spec).unwrap();
+    assert!(err(paml_loss(&model, &undiscounted, &pi, &target)).contains("gamma"));
+    let mut spec = mdp.to_spec();
+    spec.terminal = vec![19];
+    spec.initial = (0..n).map(|x| if x < 19 { 1.0 / 19.0 } else { 0.0 }).collect();
+    let episodic = FiniteMdp::new(spec).unwrap();
+    assert!(err(paml_loss(&model, &episodic, &pi, &target)).contains("mdp"));
+    let other = SoftmaxBlockModel::uniform(&BlockClass::tabular(4), na);
+    assert!(err(paml_loss(&other, &mdp, &pi, &target)).contains("model"));
+
+    let config = PamlFitConfig {
+        initial_step: 0.0,
+        ..PamlFitConfig::default()
+    };
+    let e = fit_paml(&model, &mdp, &pi, &target, &config).unwrap_err();
+    assert!(e.to_string().contains("initial_step"), "{e}");
+
+    let q = vec![DVector::from_element(5, 0.3); n * na];
+    let e = rlbook::mbrl::model::BlockModel::from_q(&class, na, q).unwrap_err();
+    assert!(e.to_string().contains("q[0]"), "{e}");
+}
