@@ -162,12 +162,30 @@ fn fitting_decreases_the_loss_and_reaches_zero_in_the_tabular_class() {
     }
 }
 
+/// Initial policies in the closed-loop tests (10 for the book; 6 keep the file under ~10 s).
+const RUNS_HERE: usize = 6;
+
+/// Every planner's closed loop on both chain classes, computed once for the two tests using it.
+fn sweep() -> &'static [rlbook::experiments::ch07::ClosedLoopCell] {
+    use rlbook::experiments::ch07::*;
+    static CELLS: std::sync::OnceLock<Vec<ClosedLoopCell>> = std::sync::OnceLock::new();
+    CELLS.get_or_init(|| {
+        let planners = [
+            Planner::Mle,
+            Planner::Vaml,
+            Planner::Paml,
+            Planner::TrueModel,
+        ];
+        closed_loop_sweep(&planners, ITERATIONS, RUNS_HERE, 1).unwrap()
+    })
+}
+
 #[test]
 fn closed_loop_paml_improves_at_least_as_fast_as_mle_and_they_agree_when_tabular() {
     use rlbook::experiments::ch05::mean_se;
     use rlbook::experiments::ch07::*;
-    let runs = 6;
-    let cells = closed_loop_sweep(&[Planner::Mle, Planner::Paml], ITERATIONS, runs, 1).unwrap();
+    let runs = RUNS_HERE;
+    let cells = sweep();
     let get = |class: &str, p: Planner| {
         cells
             .iter()
@@ -253,7 +271,9 @@ fn bad_inputs_are_refused_by_name() {
     assert!(err(paml_loss(&model, &undiscounted, &pi, &target)).contains("gamma"));
     let mut spec = mdp.to_spec();
     spec.terminal = vec![19];
-    spec.initial = (0..n).map(|x| if x < 19 { 1.0 / 19.0 } else { 0.0 }).collect();
+    spec.initial = (0..n)
+        .map(|x| if x < 19 { 1.0 / 19.0 } else { 0.0 })
+        .collect();
     let episodic = FiniteMdp::new(spec).unwrap();
     assert!(err(paml_loss(&model, &episodic, &pi, &target)).contains("mdp"));
     let other = SoftmaxBlockModel::uniform(&BlockClass::tabular(4), na);
@@ -269,4 +289,57 @@ fn bad_inputs_are_refused_by_name() {
     let q = vec![DVector::from_element(5, 0.3); n * na];
     let e = rlbook::mbrl::model::BlockModel::from_q(&class, na, q).unwrap_err();
     assert!(e.to_string().contains("q[0]"), "{e}");
+}
+
+#[test]
+fn comparison_decision_aware_beats_mle_under_aggregation_and_all_tie_when_tabular() {
+    use rlbook::experiments::ch05::mean_se;
+    use rlbook::experiments::ch07::*;
+    let rows = comparison(sweep()).unwrap();
+    let row = |class: &str, method: &str, pg: bool| {
+        rows.iter()
+            .find(|r| r.class == class && r.method == method && (r.returns.len() > 1) == pg)
+            .unwrap_or_else(|| panic!("no row {class} {method} pg={pg}"))
+    };
+    let j_star = {
+        let mdp = chain();
+        let q = rlbook::exact::q_star(&mdp, 1e-10).unwrap();
+        rlbook::exact::expected_return(&mdp, &rlbook::exact::greedy_policy(&q)).unwrap()
+    };
+    // Value-based planners are deterministic (population counts, no seed): the ordering is
+    // exact. VAML and IterVAML beat the MLE under aggregation (measured 2.41 and 2.51 vs 1.10).
+    let greedy = |class, m| row(class, m, false).returns[0];
+    for m in ["VAML", "IterVAML"] {
+        assert!(
+            greedy("aggregated", m) > greedy("aggregated", "MLE"),
+            "{m} vs MLE"
+        );
+    }
+    // PG planners start from random policies: PAML's mean beats MLE's and VAML's by more than
+    // three standard errors of the difference (independent means; the runs are paired, which
+    // would only shrink the error).
+    let pg = |class, m| mean_se(&row(class, m, true).returns);
+    let (paml, paml_se) = pg("aggregated", "PAML");
+    for m in ["MLE", "VAML"] {
+        let (j, se) = pg("aggregated", m);
+        println!("aggregated PG: PAML {paml:.4} ± {paml_se:.4}, {m} {j:.4} ± {se:.4}");
+        assert!(
+            paml - j > 3.0 * (paml_se.powi(2) + se.powi(2)).sqrt(),
+            "PAML vs {m}"
+        );
+    }
+    // Tabular: the MLE and VAML models are P itself, and all three value-based planners find
+    // the optimal policy (value iteration to 1e-10 leaves no tie to break differently).
+    for m in ["MLE", "VAML", "IterVAML"] {
+        assert!((greedy("tabular", m) - j_star).abs() < 1e-9, "{m}");
+    }
+    // The PG planners agree run by run: MLE and VAML are exactly the true model's PG; PAML is
+    // within its fit residual (the closed-loop test's 0.01, 0.3% of J*).
+    let truth = &row("tabular", "true model", true).returns;
+    for m in ["MLE", "VAML", "PAML"] {
+        let tol = if m == "PAML" { 0.01 } else { 1e-9 };
+        for (a, b) in row("tabular", m, true).returns.iter().zip(truth) {
+            assert!((a - b).abs() <= tol, "tabular {m}: {a} vs {b}");
+        }
+    }
 }

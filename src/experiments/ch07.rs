@@ -253,8 +253,8 @@ pub fn closed_loop_table(cells: &[ClosedLoopCell]) -> Result<String> {
     let iterations = cells.first().map_or(0, |c| c.runs[0].true_return.len() - 1);
     let mut t = format!(
         "Our own instance: chapter 6's 20-state chain, γ = 0.9, J* = {j_star:.4}. True return of \
-         the policy after {iterations} outer iterations of {PG_STEPS} exact policy-gradient \
-         steps (learning rate {PG_LR}) in the model; mean ± standard error over {runs} initial \
+         the policy after {iterations} outer iterations, each a model fit and then {PG_STEPS} \
+         exact policy-gradient step(s) of learning rate {PG_LR} in the model; mean ± standard error over {runs} initial \
          policies (run r's logits from seed run_seed(1, r), the same for every planner).\n\n\
          | class | planner | J at start | final true J | model-fitting cost |\n\
          |---|---|---:|---:|---|\n"
@@ -364,7 +364,7 @@ pub fn comparison_table(rows: &[ComparisonRow]) -> Result<String> {
         "Our own instance: chapter 6's 20-state chain, γ = 0.9, J* = {j_star:.4}; every model \
          is fitted on population counts (n(x,a,x') ∝ P(x'|x,a)). Value-based planners: value \
          iteration in the model, then the greedy policy (deterministic). Policy-gradient \
-         planners: {ITERATIONS} outer iterations of {PG_STEPS} exact PG steps in the model from \
+         planners: {ITERATIONS} outer iterations of a model fit and {PG_STEPS} exact PG step(s) in the model, from \
          {runs} random initial policies (mean ± standard error).\n\n\
          | class | model learning | planning | true J of the final policy | model-fitting cost |\n\
          |---|---|---|---:|---|\n"

@@ -173,6 +173,18 @@ pub const FIGURES: &[FigureSpec] = &[
         make: vaml_gaussian,
     },
     FigureSpec {
+        name: "paml_closed_loop",
+        about: "Ch. 7: closed loop with exact gradients on our 20-state chain: true J of the policy over model-fit + PG-step iterations, MLE vs PAML vs the true model, tabular and aggregated classes, 10 initial policies, and the table",
+        cost: Cost::Light,
+        make: paml_closed_loop,
+    },
+    FigureSpec {
+        name: "daml_comparison",
+        about: "Ch. 7: MLE vs VAML vs IterVAML vs PAML on our 20-state chain (aggregated class): true J of each method's policy, value-based planners greedy, PG planners over iterations, and the table for both classes",
+        cost: Cost::Light,
+        make: daml_comparison,
+    },
+    FigureSpec {
         name: "dyna_pendulum",
         about: "Ch. 5: Dyna (TRPO planning in a linear, an MLP, the true model) vs model-free TRPO at equal real steps on Pendulum-v1 (10k) and RapierPendulum-v0 (20k), 5 seeds",
         cost: Cost::Heavy,
@@ -587,6 +599,52 @@ fn vaml_gaussian(out: &Path) -> Result<Vec<PathBuf>> {
     Ok(vec![
         save_figure(out, "vaml_gaussian.svg", &figure)?,
         save_text(out, "vaml_gaussian.md", &ch06::gaussian_table(&cells)?)?,
+    ])
+}
+
+fn paml_closed_loop(out: &Path) -> Result<Vec<PathBuf>> {
+    use ch07::Planner;
+    let planners = [Planner::Mle, Planner::Paml, Planner::TrueModel];
+    let cells = ch07::closed_loop_sweep(&planners, ch07::ITERATIONS, ch07::RUNS, 1)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "paml_closed_loop.svg",
+            &ch07::closed_loop_figure(
+                &cells,
+                "Closed loop with exact gradients on our 20-state chain: MLE vs PAML",
+            )?,
+        )?,
+        save_text(
+            out,
+            "paml_closed_loop.md",
+            &ch07::closed_loop_table(&cells)?,
+        )?,
+    ])
+}
+
+fn daml_comparison(out: &Path) -> Result<Vec<PathBuf>> {
+    use ch07::Planner;
+    let planners = [
+        Planner::Mle,
+        Planner::Vaml,
+        Planner::Paml,
+        Planner::TrueModel,
+    ];
+    let cells = ch07::closed_loop_sweep(&planners, ch07::ITERATIONS, ch07::RUNS, 1)?;
+    let rows = ch07::comparison(&cells)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "daml_comparison.svg",
+            &ch07::comparison_figure(
+                &cells,
+                &rows,
+                "aggregated",
+                "True return on our 20-state chain, aggregated model: MLE vs VAML vs IterVAML vs PAML",
+            )?,
+        )?,
+        save_text(out, "daml_comparison.md", &ch07::comparison_table(&rows)?)?,
     ])
 }
 
