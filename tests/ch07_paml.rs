@@ -343,3 +343,63 @@ fn comparison_decision_aware_beats_mle_under_aggregation_and_all_tie_when_tabula
         }
     }
 }
+
+#[test]
+fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
+    use std::process::Command;
+    let rlbook = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_rlbook"))
+            .args(args)
+            .output()
+            .expect("the rlbook binary runs")
+    };
+    let out = std::env::temp_dir().join(format!("rlbook-ch07-paml-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = rlbook(&[
+        "train",
+        "paml",
+        "--iters",
+        "3",
+        "--blocks",
+        "5",
+        "--seed",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("paml on the chain (5 blocks)"));
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "iteration,paml_return,mle_return,paml_loss");
+    assert_eq!(lines.len(), 4, "{csv}");
+    // The same numbers as the library's closed loop from the same seed.
+    let runs =
+        rlbook::experiments::ch07::paml_chain_run(&rlbook::experiments::ch07::PamlRunConfig {
+            seed: 2,
+            blocks: 5,
+            iterations: 3,
+        })
+        .unwrap();
+    let last: Vec<f64> = lines[3].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((last[1] - runs[2].paml_return).abs() <= 1e-12 * runs[2].paml_return.abs());
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"paml\""), "{summary}");
+    let _ = std::fs::remove_dir_all(&out);
+
+    for (args, named) in [
+        (&["train", "paml", "--lr", "0.1"][..], "--lr"),
+        (&["train", "paml", "--resume", "runs/x"][..], "--resume"),
+        (
+            &["train", "paml", "--blocks", "0", "--iters", "1"][..],
+            "n_blocks",
+        ),
+    ] {
+        let o = rlbook(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(err.contains(named), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "a one-line error: {err}");
+    }
+}

@@ -133,6 +133,9 @@ enum Algorithm {
     DynaQ,
     /// Iterative VAML on chapter 6's 20-state chain, with a tabular or aggregated model.
     Itervaml,
+    /// PAML vs MLE in closed loop with exact gradients on chapter 6's chain (chapter 7), with a
+    /// tabular or aggregated model (--blocks).
+    Paml,
     /// Dyna with a learned continuous model (--model linear, mlp or true): TRPO planning on
     /// imagined episodes from visited states, on a pendulum (chapter 5).
     Dyna,
@@ -210,7 +213,8 @@ struct TrainArgs {
     /// IterVAML: sampled transitions per state-action pair of the chain [default: 8].
     #[arg(long)]
     per_pair: Option<usize>,
-    /// IterVAML: blocks of the aggregated model, 1 to 20 (20 is the tabular model) [default: 5].
+    /// IterVAML and PAML: blocks of the aggregated model, 1 to 20 (20 is the tabular model)
+    /// [default: 5].
     #[arg(long)]
     blocks: Option<usize>,
     /// Dyna: the length of every imagined episode [default: 50].
@@ -442,6 +446,7 @@ fn train(args: TrainArgs) -> Result<()> {
         Algorithm::Ppo => train_ppo(&args),
         Algorithm::DynaQ => train_dyna(&args),
         Algorithm::Itervaml => train_itervaml(&args),
+        Algorithm::Paml => train_paml(&args),
         Algorithm::Dyna => train_continuous_dyna(&args),
         Algorithm::Reinforce | Algorithm::Npg | Algorithm::Trpo => {
             args.accept_only("reinforce, npg and trpo", REINFORCE_FLAGS)?;
@@ -518,6 +523,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     Algorithm::Ppo => "ppo",
                     Algorithm::DynaQ => "dyna-q",
                     Algorithm::Itervaml => "itervaml",
+                    Algorithm::Paml => "paml",
                     Algorithm::Dyna => "dyna",
                 };
                 if algorithm != named {
@@ -759,6 +765,46 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
         logs.len(),
         last.value_error,
         last.greedy_return,
+        out.display()
+    );
+    Ok(())
+}
+
+/// PAML and MLE in closed loop on chapter 6's chain (a model of `--blocks` blocks, `--iters`
+/// outer iterations, the initial policy from `--seed`). Writes metrics.csv (one row per
+/// iteration: both policies' true returns and PAML's loss) and summary.json; nothing to resume.
+fn train_paml(args: &TrainArgs) -> Result<()> {
+    if args.resume.is_some() {
+        return Err(Error::invalid(
+            "--resume",
+            "paml",
+            "PAML runs do not checkpoint; resume works for reinforce, npg and trpo",
+        ));
+    }
+    args.accept_only("paml", &["--blocks", "--iters"])?;
+    use rlbook::experiments::{ch06, ch07};
+    let config = ch07::PamlRunConfig {
+        seed: args.seed.unwrap_or(1),
+        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
+        iterations: args.iters.unwrap_or(ch07::ITERATIONS),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let started = std::time::Instant::now();
+    let logs = ch07::paml_chain_run(&config)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let last = logs.last().expect("at least one iteration was checked");
+    write_run(&out, "paml", &logs, &config, last.paml_return, 0, wall_s)?;
+    println!(
+        "paml on the chain ({} blocks): after {} iterations true return {:.4} (MLE {:.4}), \
+         PAML loss {:.2e} in {wall_s:.2} s -> {}",
+        config.blocks,
+        logs.len(),
+        last.paml_return,
+        last.mle_return,
+        last.paml_loss,
         out.display()
     );
     Ok(())

@@ -419,3 +419,61 @@ pub fn comparison_figure(
     }
     learning_curves(title, "outer iteration", "true J(π)", &curves)
 }
+
+/// A `rlbook train paml` run: the closed loop on the chain from the initial policy of `seed`,
+/// with a class of `blocks` contiguous blocks (20: tabular), `iterations` outer iterations, PAML
+/// and MLE side by side.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PamlRunConfig {
+    /// Seed of the initial policy's logits.
+    pub seed: u64,
+    /// Blocks of the model class (1 to 20; 20 is the tabular class).
+    pub blocks: usize,
+    /// Outer iterations (model fit + [`PG_STEPS`] policy-gradient steps in the model).
+    pub iterations: usize,
+}
+
+/// One outer iteration of a [`PamlRunConfig`] run, as `metrics.csv` records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PamlLog {
+    /// `t`, from 1 (row `t` is after the `t`-th model fit and policy step).
+    pub iteration: usize,
+    /// The true `J` of the PAML planner's policy.
+    pub paml_return: f64,
+    /// The true `J` of the MLE planner's policy (same initial policy).
+    pub mle_return: f64,
+    /// PAML's loss after this iteration's refit.
+    pub paml_loss: f64,
+}
+
+impl crate::runlog::MetricsRow for PamlLog {
+    fn header() -> &'static [&'static str] {
+        &["iteration", "paml_return", "mle_return", "paml_loss"]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.paml_return,
+            self.mle_return,
+            self.paml_loss,
+        ]
+    }
+}
+
+/// Runs the closed loop on the chain as `config` says, PAML and MLE from the same initial policy,
+/// and logs every outer iteration.
+pub fn paml_chain_run(config: &PamlRunConfig) -> Result<Vec<PamlLog>> {
+    crate::error::check_at_least("iterations", config.iterations, 1)?;
+    let mdp = chain();
+    let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
+    let paml = closed_loop(&mdp, &class, Planner::Paml, config.iterations, config.seed)?;
+    let mle = closed_loop(&mdp, &class, Planner::Mle, config.iterations, config.seed)?;
+    Ok((0..config.iterations)
+        .map(|t| PamlLog {
+            iteration: t + 1,
+            paml_return: paml.true_return[t + 1],
+            mle_return: mle.true_return[t + 1],
+            paml_loss: paml.paml_loss[t],
+        })
+        .collect())
+}
