@@ -403,3 +403,34 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
         assert_eq!(err.trim().lines().count(), 1, "a one-line error: {err}");
     }
 }
+
+#[test]
+fn the_exercise_checker_accepts_the_loss_and_names_a_slip() {
+    use rlbook::exercises::check_paml_loss;
+    // The loss written from the library's pieces: the gradient in each MDP, squared distance.
+    fn right(mdp: &FiniteMdp, model: &FiniteMdp, pi: &DMatrix<f64>) -> f64 {
+        (logit_gradient(model, pi).unwrap() - logit_gradient(mdp, pi).unwrap()).norm_squared()
+    }
+    let report = check_paml_loss(&right);
+    assert!(report.passed(), "{report}");
+    assert_eq!(report.cases, 40);
+    // The normalized visitation d = (1 − γ)η: off by (1 − γ)² everywhere, named at case 0.
+    let normalized = |mdp: &FiniteMdp, model: &FiniteMdp, pi: &DMatrix<f64>| {
+        right(mdp, model, pi) * (1.0 - mdp.gamma()).powi(2)
+    };
+    let why = check_paml_loss(&normalized)
+        .first_failure
+        .expect("must fail");
+    assert!(
+        why.contains("case 0") && why.contains("normalized visitation"),
+        "{why}"
+    );
+    let unsquared =
+        |mdp: &FiniteMdp, model: &FiniteMdp, pi: &DMatrix<f64>| right(mdp, model, pi).sqrt();
+    let why = check_paml_loss(&unsquared)
+        .first_failure
+        .expect("must fail");
+    assert!(why.contains("without the square"), "{why}");
+    let nan = |_: &FiniteMdp, _: &FiniteMdp, _: &DMatrix<f64>| f64::NAN;
+    assert!(!check_paml_loss(&nan).passed());
+}
