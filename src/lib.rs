@@ -13,6 +13,7 @@
 //! | Lecture 1 — GAE, PPO | [`pg::gae`], [`pg::ppo`] |
 //! | Lecture 2 — model-based RL: Dyna-Q, Dyna-Q+ (models from counts, planning) | [`mbrl::dyna`] |
 //! | Lecture 2 — value-aware model learning: model classes, VAML, IterVAML | [`mbrl::model`], [`mbrl::vaml`], [`mbrl::itervaml`] |
+//! | Lecture 2 — policy-aware model learning (PAML) on finite MDPs | [`mbrl::paml`] |
 //! | Lecture 2 — Dyna with a learned continuous model, distribution mismatch | [`mbrl::learned_model`], [`mbrl::dyna_continuous`] |
 //! | the book's figures, one function each, per chapter | [`experiments`] |
 //! | plots, notebook exercises, benchmarks | [`plot`], [`exercises`], [`mod@bench`] |
