@@ -434,3 +434,20 @@ fn the_exercise_checker_accepts_the_loss_and_names_a_slip() {
     let nan = |_: &FiniteMdp, _: &FiniteMdp, _: &DMatrix<f64>| f64::NAN;
     assert!(!check_paml_loss(&nan).passed());
 }
+
+#[test]
+fn data_version_paml_still_beats_mle_under_aggregation() {
+    use rlbook::experiments::ch05::{mean_se, run_seed};
+    use rlbook::experiments::ch07::*;
+    let class = &chain_classes()[1].1;
+    let gaps: Vec<f64> = (0..RUNS_HERE)
+        .map(|r| {
+            let (mle, paml) = closed_loop_from_data(class, 8, ITERATIONS, run_seed(7, r)).unwrap();
+            paml.true_return[ITERATIONS] - mle.true_return[ITERATIONS]
+        })
+        .collect();
+    let (m, se) = mean_se(&gaps);
+    println!("data version, 8 per pair: PAML − MLE final true J = {m:.4} ± {se:.4}");
+    // Paired over data draws and initial policies: the mean gain exceeds 3 standard errors.
+    assert!(m > 3.0 * se, "gain {m} ± {se}");
+}

@@ -101,8 +101,9 @@ pub fn initial_logits(n_states: usize, n_actions: usize, seed: u64) -> DMatrix<f
 // ANCHOR: closed_loop
 /// The closed loop on `mdp` with models from `class`: from the initial logits of `seed`, every
 /// outer iteration (1) fits the model (PAML: [`fit_paml`] to the true `∇_z J_P(π)`, warm-started,
-/// at most [`PAML_FIT_STEPS`] steps, [`PAML_FIRST_FIT_STEPS`] for the first), (2) takes [`PG_STEPS`] steps `z ← z + PG_LR ∇_z J_P̂(π_z)`
-/// in the model, (3) records the true `J_P(π_z)`.
+/// at most [`PAML_FIT_STEPS`] steps, [`PAML_FIRST_FIT_STEPS`] for the first), (2) takes
+/// [`PG_STEPS`] steps `z ← z + PG_LR ∇_z J_P̂(π_z)` in the model, (3) records the true
+/// `J_P(π_z)`. The MLE and VAML models are fitted on population counts.
 pub fn closed_loop(
     mdp: &FiniteMdp,
     class: &BlockClass,
@@ -110,13 +111,28 @@ pub fn closed_loop(
     iterations: usize,
     seed: u64,
 ) -> Result<ClosedLoopRun> {
-    let (n, na) = (mdp.n_states(), mdp.n_actions());
     let population = TransitionCounts::expected(mdp, 1.0);
-    let mle = class.fit_mle(&population)?;
+    closed_loop_on(mdp, class, planner, &population, mdp, iterations, seed)
+}
+
+/// [`closed_loop`] with the models fitted on `data` and PAML's target gradient computed in
+/// `gradient_world` (the true `mdp` for exact gradients, or e.g. the tabular MLE model of the
+/// data for the data version). The true model's planner and the recorded returns use `mdp`.
+pub fn closed_loop_on(
+    mdp: &FiniteMdp,
+    class: &BlockClass,
+    planner: Planner,
+    data: &TransitionCounts,
+    gradient_world: &FiniteMdp,
+    iterations: usize,
+    seed: u64,
+) -> Result<ClosedLoopRun> {
+    let (n, na) = (mdp.n_states(), mdp.n_actions());
+    let mle = class.fit_mle(data)?;
     let fixed_model = match planner {
         Planner::Mle => Some(mle.to_mdp(mdp)?),
         Planner::Vaml => {
-            Some(fit_vaml(class, &population, &chain_features(n, CHAIN_FEATURES))?.to_mdp(mdp)?)
+            Some(fit_vaml(class, data, &chain_features(n, CHAIN_FEATURES))?.to_mdp(mdp)?)
         }
         Planner::TrueModel => Some(mdp.clone()),
         Planner::Paml => None,
@@ -142,7 +158,7 @@ pub fn closed_loop(
             Some(m) => m.clone(),
             None => {
                 let pi = softmax_policy(&z);
-                let target = logit_gradient(mdp, &pi)?;
+                let target = logit_gradient(gradient_world, &pi)?;
                 let fit = fit_paml(&paml, mdp, &pi, &target, &fit_config(t))?;
                 run.fit_evaluations += fit.evaluations;
                 run.paml_loss
@@ -476,4 +492,24 @@ pub fn paml_chain_run(config: &PamlRunConfig) -> Result<Vec<PamlLog>> {
             paml_loss: paml.paml_loss[t],
         })
         .collect())
+}
+
+/// The data version of the closed loop: `per_pair` sampled transitions per pair, drawn from
+/// `seed` (which also draws the initial policy); MLE fitted on them, and PAML fitted to the
+/// gradient in their tabular MLE model (the empirical `P̂`) instead of the true one. Returns the
+/// `(MLE, PAML)` runs.
+pub fn closed_loop_from_data(
+    class: &BlockClass,
+    per_pair: usize,
+    iterations: usize,
+    seed: u64,
+) -> Result<(ClosedLoopRun, ClosedLoopRun)> {
+    crate::error::check_at_least("per_pair", per_pair, 1)?;
+    let mdp = chain();
+    let data = TransitionCounts::sample(&mdp, per_pair, &mut crate::seeded(seed));
+    let empirical = BlockClass::tabular(mdp.n_states())
+        .fit_mle(&data)?
+        .to_mdp(&mdp)?;
+    let run = |planner| closed_loop_on(&mdp, class, planner, &data, &empirical, iterations, seed);
+    Ok((run(Planner::Mle)?, run(Planner::Paml)?))
 }
