@@ -18,9 +18,6 @@
 //! | Lecture 2 — policy-aware model learning on a continuous linear system, REINFORCE planning | [`mbrl::paml_linear`] |
 //! | the book's figures, one function each, per chapter | [`experiments`] |
 //! | plots, notebook exercises, benchmarks | [`plot`], [`exercises`], [`mod@bench`] |
-//!
-//! The remaining model-based chapters (VAML, IterVAML, PAML) join [`mbrl`] in lecture order as
-//! they are written.
 
 #![warn(missing_docs)]
 
