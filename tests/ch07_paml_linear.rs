@@ -7,8 +7,8 @@ use nalgebra::{DMatrix, DVector};
 use rlbook::experiments::ch05::mean_se;
 use rlbook::experiments::ch07_linear::{compare, final_return};
 use rlbook::mbrl::paml_linear::{
-    closed_loop, paml_loss, paml_loss_grad, reinforce_gradient, ModelFit, ModelNoise,
-    PamlLinearConfig, RotatingSystem, SharedRotationClass,
+    closed_loop, model_gradient, paml_loss, paml_loss_grad, reinforce_gradient, ModelFit,
+    ModelNoise, PamlLinearConfig, RotatingSystem, SharedRotationClass,
 };
 
 /// The analytic `∇_φ L` against central differences of `L` at an arbitrary model and gain.
@@ -27,7 +27,7 @@ fn paml_gradient_matches_finite_differences() {
     model.phi[1] += 0.2;
     let noise = ModelNoise::draw(&real.starts(), 8, system.horizon, &mut rng).unwrap();
     let (loss, grad) = paml_loss_grad(&system, &model, &k, &g_real, &noise).unwrap();
-    assert!((loss - paml_loss(&system, &model, &k, &g_real, &noise)).abs() <= 1e-9 * loss);
+    assert!((loss - paml_loss(&system, &model, &k, &g_real, &noise).unwrap()).abs() <= 1e-9 * loss);
     assert!(grad.amax() > 0.0, "the loss must depend on the model");
     let h = 1e-5;
     for c in 0..class.n_params() {
@@ -35,8 +35,8 @@ fn paml_gradient_matches_finite_differences() {
         plus.phi[c] += h;
         let mut minus = model.clone();
         minus.phi[c] -= h;
-        let fd = (paml_loss(&system, &plus, &k, &g_real, &noise)
-            - paml_loss(&system, &minus, &k, &g_real, &noise))
+        let fd = (paml_loss(&system, &plus, &k, &g_real, &noise).unwrap()
+            - paml_loss(&system, &minus, &k, &g_real, &noise).unwrap())
             / (2.0 * h);
         assert!(
             (fd - grad[c]).abs() <= 1e-5 * (1.0 + grad.amax()),
@@ -78,14 +78,14 @@ fn paml_loss_vanishes_at_the_true_model() {
         / (batches - 1) as f64;
     let expected = 2.0 * trace_s / batches as f64;
     let noise = ModelNoise::draw(&starts, batches * per_batch, system.horizon, &mut rng).unwrap();
-    let at_truth = paml_loss(&system, &truth, &k, &g_real, &noise);
+    let at_truth = paml_loss(&system, &truth, &k, &g_real, &noise).unwrap();
     assert!(
         at_truth <= 5.0 * expected,
         "L at the true model {at_truth} vs its noise level E[L] ≈ {expected}"
     );
     let mut wrong = truth.clone();
     wrong.phi[1] = -wrong.phi[1];
-    let at_wrong = paml_loss(&system, &wrong, &k, &g_real, &noise);
+    let at_wrong = paml_loss(&system, &wrong, &k, &g_real, &noise).unwrap();
     assert!(
         at_wrong > 20.0 * expected,
         "L at the wrong-way model {at_wrong} vs the noise level {expected}"
@@ -197,6 +197,19 @@ fn bad_inputs_are_refused_by_name() {
     named(
         paml_loss_grad(&system, &model, &k, &DVector::zeros(3), &noise).unwrap_err(),
         "real_gradient",
+    );
+    named(
+        paml_loss(&system, &model, &k, &DVector::zeros(3), &noise).unwrap_err(),
+        "real_gradient",
+    );
+    named(
+        model_gradient(&system, &model, &DMatrix::zeros(2, 3), &noise).unwrap_err(),
+        "K",
+    );
+    let other = RotatingSystem::new(6).unwrap();
+    named(
+        model_gradient(&other, &model, &k, &noise).unwrap_err(),
+        "model",
     );
     named(
         SharedRotationClass { dim: 2 }.fit_mle(&real).unwrap_err(),

@@ -632,6 +632,41 @@ fn model_rollouts(
     (out, all_tangents)
 }
 
+/// Fails unless the gain, the model and the noise's start states fit `system`.
+fn check_model_inputs(
+    system: &RotatingSystem,
+    model: &RotationModel,
+    k: &DMatrix<f64>,
+    noise: &ModelNoise,
+) -> Result<()> {
+    system.check_gain(k)?;
+    if model.class.dim != system.dim()
+        || noise.starts.first().map(|s| s.len()) != Some(system.dim())
+    {
+        return Err(Error::invalid(
+            "model",
+            format!("dimension {}", model.class.dim),
+            format!(
+                "must match the system's and the noise's dimension {}",
+                system.dim()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Fails unless the real-world gradient has one entry per gain entry.
+fn check_real_gradient(real_gradient: &DVector<f64>) -> Result<()> {
+    if real_gradient.len() != ACT_DIM * RELEVANT {
+        return Err(Error::invalid(
+            "real_gradient",
+            format!("{} entries", real_gradient.len()),
+            format!("must have one per gain entry ({})", ACT_DIM * RELEVANT),
+        ));
+    }
+    Ok(())
+}
+
 /// The model's REINFORCE estimate of `∇_K J_P̂` ([`reinforce_gradient`]) on the episodes that
 /// `noise` fixes.
 pub fn model_gradient(
@@ -639,9 +674,10 @@ pub fn model_gradient(
     model: &RotationModel,
     k: &DMatrix<f64>,
     noise: &ModelNoise,
-) -> DVector<f64> {
+) -> Result<DVector<f64>> {
+    check_model_inputs(system, model, k, noise)?;
     let (batch, _) = model_rollouts(system, model, k, noise, false);
-    reinforce_gradient(&batch, system.policy_std)
+    Ok(reinforce_gradient(&batch, system.policy_std))
 }
 
 // ANCHOR: paml_loss_grad
@@ -666,26 +702,8 @@ pub fn paml_loss_grad(
     real_gradient: &DVector<f64>,
     noise: &ModelNoise,
 ) -> Result<(f64, DVector<f64>)> {
-    system.check_gain(k)?;
-    if model.class.dim != system.dim()
-        || noise.starts.first().map(|s| s.len()) != Some(system.dim())
-    {
-        return Err(Error::invalid(
-            "model",
-            format!("dimension {}", model.class.dim),
-            format!(
-                "must match the system's and the noise's dimension {}",
-                system.dim()
-            ),
-        ));
-    }
-    if real_gradient.len() != ACT_DIM * RELEVANT {
-        return Err(Error::invalid(
-            "real_gradient",
-            format!("{} entries", real_gradient.len()),
-            format!("must have one per gain entry ({})", ACT_DIM * RELEVANT),
-        ));
-    }
+    check_model_inputs(system, model, k, noise)?;
+    check_real_gradient(real_gradient)?;
     let p = model.class.n_params();
     let (batch, tangents) = model_rollouts(system, model, k, noise, true);
     let g_model = reinforce_gradient(&batch, system.policy_std);
@@ -752,8 +770,9 @@ pub fn paml_loss(
     k: &DMatrix<f64>,
     real_gradient: &DVector<f64>,
     noise: &ModelNoise,
-) -> f64 {
-    (real_gradient - model_gradient(system, model, k, noise)).norm_squared()
+) -> Result<f64> {
+    check_real_gradient(real_gradient)?;
+    Ok((real_gradient - model_gradient(system, model, k, noise)?).norm_squared())
 }
 
 /// How the closed loop fits its model.
@@ -936,7 +955,7 @@ pub fn closed_loop(config: &PamlLinearConfig, fit: ModelFit, seed: u64) -> Resul
                 &mut rng,
             )?;
             // Adam descends, so hand it −ĝ to climb J.
-            let g = -model_gradient(system, &m, &k, &noise);
+            let g = -model_gradient(system, &m, &k, &noise)?;
             let mut theta = DVector::from_column_slice(k.as_slice());
             k_opt.step(&mut theta, &g);
             k = DMatrix::from_column_slice(ACT_DIM, RELEVANT, theta.as_slice());
