@@ -5,7 +5,7 @@
 //! | lecture section | module |
 //! |---|---|
 //! | numerics the algorithms share | [`nn`], [`dist`], [`optim`], [`linalg`] |
-//! | environments (gymnasium-exact classic control, finite MDPs) | [`env`], [`exact`] |
+//! | environments (gymnasium-exact classic control, finite MDPs) | [`mod@env`], [`exact`] |
 //! | policies, rollouts | [`policy`], [`rollout`] |
 //! | Lecture 1 — policy gradient: REINFORCE | [`pg::reinforce`] |
 //! | Lecture 1 — baselines and reward-to-go (variance reduction) | [`pg::estimators`] |

@@ -12,9 +12,10 @@
 //! 4. [`vaml`]: VAML, `min_P̂ (1/n) Σ_i sup_{V ∈ F} |V(X'_i) − (P̂V)(X_i,A_i)|²`, with the inner
 //!    supremum in closed form for a linear `F`.
 //! 5. [`itervaml`]: IterVAML, approximate value iteration with a model fitted for each `V_k`.
-//!
 //! 6. [`paml`]: policy-aware model learning on finite MDPs, `min_w ‖∇J_P(π) − ∇J_P̂w(π)‖²`
 //!    over softmax-parameterized block models, with the loss's analytic gradient.
+//! 7. [`paml_linear`]: PAML on a continuous linear system, both gradients REINFORCE estimates
+//!    and the model's differentiated through reparameterized rollouts; REINFORCE plans in it.
 
 pub mod dyna;
 pub mod dyna_continuous;
@@ -22,7 +23,5 @@ pub mod itervaml;
 pub mod learned_model;
 pub mod model;
 pub mod paml;
-pub mod vaml;
-
-/// PAML on a continuous linear system with REINFORCE planning (chapter 7, part B).
 pub mod paml_linear;
+pub mod vaml;
