@@ -93,21 +93,31 @@ fn paml_loss_vanishes_at_the_true_model() {
 }
 
 /// The lesson, on the chapter's system (`D = 10`) with 6 seeds and 8 rounds: paired by seed,
-/// MLE's last model has the lower one-step MSE on all coordinates and PAML's policy the higher
-/// true return. Each claim is a one-sided paired t-test at 5%: the mean difference must exceed
-/// `t_{0.95, 5} = 2.015` standard errors.
+/// MLE's last model has the lower one-step MSE on all coordinates, and the decision-aware fits'
+/// policies the higher true return — PAML's, and VAML's with the relevant pair's value
+/// features, whose model is also the better one on that pair. Each claim is a one-sided paired
+/// t-test at 5%: the mean difference must exceed `t_{0.95, 5} = 2.015` standard errors.
 #[test]
-fn mle_predicts_better_paml_plans_better() {
+fn mle_predicts_better_decision_aware_fits_plan_better() {
     let config = PamlLinearConfig {
         iterations: 8,
         ..PamlLinearConfig::default()
     };
     let cmp = compare(&config, &[1, 2, 3, 4, 5, 6]).unwrap();
     let t = 2.015;
-    let (dj, dj_se) = cmp.paired(final_return);
+    let (dj, dj_se) = cmp.paired(ModelFit::Paml, ModelFit::Mle, final_return);
     assert!(dj > t * dj_se, "PAML − MLE final return {dj} ± {dj_se}");
-    let (dm, dm_se) = cmp.paired(|r| r.mse_all);
+    let (dm, dm_se) = cmp.paired(ModelFit::Paml, ModelFit::Mle, |r| r.mse_all);
     assert!(dm > t * dm_se, "PAML − MLE one-step MSE {dm} ± {dm_se}");
+    let (dj, dj_se) = cmp.paired(ModelFit::Vaml, ModelFit::Mle, final_return);
+    assert!(dj > t * dj_se, "VAML − MLE final return {dj} ± {dj_se}");
+    let (dm, dm_se) = cmp.paired(ModelFit::Vaml, ModelFit::Mle, |r| r.mse_all);
+    assert!(dm > t * dm_se, "VAML − MLE one-step MSE {dm} ± {dm_se}");
+    let (dr, dr_se) = cmp.paired(ModelFit::Mle, ModelFit::Vaml, |r| r.mse_relevant);
+    assert!(
+        dr > t * dr_se,
+        "MLE − VAML one-step MSE on the relevant pair {dr} ± {dr_se}"
+    );
     // Both improve on doing nothing.
     let j0 = config.system.true_return(&DMatrix::zeros(2, 2));
     for fit in ModelFit::ALL {

@@ -588,7 +588,7 @@ fn train_paml_linear() {
     // One-line refusals naming the flag or the value.
     for (args, names) in [
         (vec!["--kappa", "0.1"], "--kappa"),
-        (vec!["--model", "linear"], "mle or paml"),
+        (vec!["--model", "linear"], "mle, vaml or paml"),
         (vec!["--iters", "0"], "iterations"),
     ] {
         let o = rlbook(&[&["train", "paml-linear"][..], &args[..]].concat());

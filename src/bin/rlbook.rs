@@ -139,8 +139,8 @@ enum Algorithm {
     /// Dyna with a learned continuous model (--model linear, mlp or true): TRPO planning on
     /// imagined episodes from visited states, on a pendulum (chapter 5).
     Dyna,
-    /// MLE or PAML (--model mle or paml) with REINFORCE planning on chapter 7's rotating
-    /// linear system.
+    /// MLE, VAML or PAML (--model mle, vaml or paml) with REINFORCE planning on chapter 7's
+    /// rotating linear system.
     PamlLinear,
 }
 
@@ -208,7 +208,7 @@ struct TrainArgs {
     #[arg(long, allow_hyphen_values = true)]
     epsilon: Option<f64>,
     /// Dyna-Q: the learned model, mle (counts) or last-seen (Sutton & Barto's) [default: mle].
-    /// paml-linear: how the model is fitted, mle or paml [default: paml].
+    /// paml-linear: how the model is fitted, mle, vaml or paml [default: paml].
     #[arg(long)]
     model: Option<String>,
     /// Dyna-Q+: the exploration bonus weight κ in r + κ√τ [default: 0, plain Dyna-Q].

@@ -1,8 +1,8 @@
-//! Chapter 7, part B: MLE against PAML on our rotating linear system
+//! Chapter 7, part B: MLE, VAML and PAML on our rotating linear system
 //! ([`crate::mbrl::paml_linear::RotatingSystem`]), with REINFORCE planning in the model and the
 //! exact true return of the policy after every round.
 //!
-//! Every seed runs both methods from the same seed (their real data part ways after the first
+//! Every seed runs every method from the same seed (their real data part ways after the first
 //! plan); the seeds run in parallel without the thread count changing a bit of the result.
 
 use rayon::prelude::*;
@@ -19,7 +19,7 @@ use crate::plot::{learning_curves, Curve, Figure};
 /// The figure's seeds.
 pub const FIGURE_SEEDS: [u64; 8] = [1, 2, 3, 4, 5, 6, 7, 8];
 
-/// Both methods' runs, one per seed, in [`ModelFit::ALL`] order.
+/// Every method's runs, one per seed, in [`ModelFit::ALL`] order.
 #[derive(Debug, Clone)]
 pub struct Comparison {
     /// The settings.
@@ -30,7 +30,7 @@ pub struct Comparison {
     pub runs: Vec<(ModelFit, Vec<ClosedLoopRun>)>,
 }
 
-/// Runs [`closed_loop`] for both methods and every seed.
+/// Runs [`closed_loop`] for every method and every seed.
 pub fn compare(config: &PamlLinearConfig, seeds: &[u64]) -> Result<Comparison> {
     let runs = ModelFit::ALL
         .iter()
@@ -59,13 +59,18 @@ impl Comparison {
             .unwrap_or(&[])
     }
 
-    /// The mean ± standard error over seeds of the paired difference `f(PAML run) − f(MLE run)`
+    /// The mean ± standard error over seeds of the paired difference `f(a's run) − f(b's run)`
     /// (both runs of a pair share their seed).
-    pub fn paired(&self, f: impl Fn(&ClosedLoopRun) -> f64) -> (f64, f64) {
+    pub fn paired(
+        &self,
+        a: ModelFit,
+        b: ModelFit,
+        f: impl Fn(&ClosedLoopRun) -> f64,
+    ) -> (f64, f64) {
         let d: Vec<f64> = self
-            .of(ModelFit::Paml)
+            .of(a)
             .iter()
-            .zip(self.of(ModelFit::Mle))
+            .zip(self.of(b))
             .map(|(p, m)| f(p) - f(m))
             .collect();
         mean_se(&d)
@@ -106,7 +111,7 @@ pub fn final_return(run: &ClosedLoopRun) -> f64 {
 }
 
 /// The learning curves: the exact true return `J(K)` after every round, mean ± one standard
-/// deviation over seeds, MLE and PAML.
+/// deviation over seeds, per method.
 pub fn figure(cmp: &Comparison) -> Result<Figure> {
     let curves = cmp
         .runs
@@ -132,7 +137,8 @@ pub fn figure(cmp: &Comparison) -> Result<Figure> {
 }
 
 /// The table: final true return and the last model's one-step MSE (all coordinates and the
-/// relevant pair), mean ± standard error over seeds, and the paired difference PAML − MLE.
+/// relevant pair), mean ± standard error over seeds, and the paired differences VAML − MLE and
+/// PAML − MLE.
 pub fn table(cmp: &Comparison) -> String {
     let c = &cmp.config;
     let system = &c.system;
@@ -170,11 +176,14 @@ pub fn table(cmp: &Comparison) -> String {
             fit.label()
         ));
     }
-    let (dj, dj_se) = cmp.paired(final_return);
-    let (dm, dm_se) = cmp.paired(|r| r.mse_all);
-    let (dr, dr_se) = cmp.paired(|r| r.mse_relevant);
-    t.push_str(&format!(
-        "| PAML − MLE (paired by seed) | {dj:+.2} ± {dj_se:.2} | {dm:+.3} ± {dm_se:.3} | {dr:+.3} ± {dr_se:.3} |\n"
-    ));
+    for fit in [ModelFit::Vaml, ModelFit::Paml] {
+        let (dj, dj_se) = cmp.paired(fit, ModelFit::Mle, final_return);
+        let (dm, dm_se) = cmp.paired(fit, ModelFit::Mle, |r| r.mse_all);
+        let (dr, dr_se) = cmp.paired(fit, ModelFit::Mle, |r| r.mse_relevant);
+        t.push_str(&format!(
+            "| {} − MLE (paired by seed) | {dj:+.2} ± {dj_se:.2} | {dm:+.3} ± {dm_se:.3} | {dr:+.3} ± {dr_se:.3} |\n",
+            fit.label()
+        ));
+    }
     t
 }

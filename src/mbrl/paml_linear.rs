@@ -430,6 +430,12 @@ impl SharedRotationClass {
     /// residual of coordinate `i`. With the irrelevant pairs `D/2 − 1` times as many and far
     /// louder, `(s, w)` is pulled to their decay and no rotation.
     pub fn fit_mle(&self, data: &Rollouts) -> Result<RotationModel> {
+        self.fit_least_squares(data, self.dim)
+    }
+
+    /// Least squares of the first `rows` coordinates of `x'` on their rows of `Ψ(x, a)`, then
+    /// `σ_i²` = the mean squared residual of every coordinate `i`.
+    fn fit_least_squares(&self, data: &Rollouts, rows: usize) -> Result<RotationModel> {
         let mean_params = 2 + self.dim * ACT_DIM;
         let mut gram = DMatrix::zeros(mean_params, mean_params);
         let mut rhs = DVector::zeros(mean_params);
@@ -445,10 +451,10 @@ impl SharedRotationClass {
             }
             let psi = self
                 .jacobian(x, a, &zero)
-                .columns(0, mean_params)
+                .view((0, 0), (rows, mean_params))
                 .into_owned();
             gram += psi.transpose() * &psi;
-            rhs += psi.transpose() * next;
+            rhs += psi.transpose() * next.rows(0, rows);
             n += 1;
         }
         if n == 0 {
@@ -475,6 +481,19 @@ impl SharedRotationClass {
         Ok(model)
     }
     // ANCHOR_END: fit_mle
+
+    // ANCHOR: fit_value_aware
+    /// VAML with the value class spanned by the coordinates the reward reads,
+    /// `F = {x ↦ vᵀ x_rel : ‖v‖ ≤ B}`: chapter 6's closed form makes the loss
+    /// `Σ_i sup_{V ∈ F} |V(X'_i) − (P̂V)(X_i, A_i)|² = B² Σ_i ‖X'_{i,rel} − μ̂_rel(X_i, A_i)‖²`,
+    /// least squares on the relevant pair alone. The irrelevant rows of `B̂` then have no data
+    /// and stay 0; their `σ_i` are the residuals of the fitted block. With the value class
+    /// `{vᵀx}` over *every* coordinate the same closed form gives back the MLE, so this fit is
+    /// only as good as the planner's knowledge of which coordinates its values depend on.
+    pub fn fit_value_aware(&self, data: &Rollouts) -> Result<RotationModel> {
+        self.fit_least_squares(data, RELEVANT)
+    }
+    // ANCHOR_END: fit_value_aware
 }
 
 impl RotationModel {
@@ -781,29 +800,34 @@ pub fn paml_loss(
 pub enum ModelFit {
     /// Maximum likelihood on all real transitions so far.
     Mle,
+    /// VAML with the relevant pair's linear value features
+    /// ([`SharedRotationClass::fit_value_aware`]) on all real transitions so far.
+    Vaml,
     /// The MLE, then [`PamlLinearConfig::paml_steps`] Adam steps on the PAML loss at the
     /// current policy.
     Paml,
 }
 
 impl ModelFit {
-    /// Both, in the chapter's order.
-    pub const ALL: [ModelFit; 2] = [ModelFit::Mle, ModelFit::Paml];
+    /// All three, in the lecture's order.
+    pub const ALL: [ModelFit; 3] = [ModelFit::Mle, ModelFit::Vaml, ModelFit::Paml];
 
     /// The name in figures and tables.
     pub fn label(self) -> &'static str {
         match self {
             ModelFit::Mle => "MLE",
+            ModelFit::Vaml => "VAML",
             ModelFit::Paml => "PAML",
         }
     }
 
-    /// `mle` or `paml` (any case).
+    /// `mle`, `vaml` or `paml` (any case).
     pub fn parse(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "mle" => Ok(ModelFit::Mle),
+            "vaml" => Ok(ModelFit::Vaml),
             "paml" => Ok(ModelFit::Paml),
-            _ => Err(Error::invalid("model", name, "must be mle or paml")),
+            _ => Err(Error::invalid("model", name, "must be mle, vaml or paml")),
         }
     }
 }
@@ -932,7 +956,10 @@ pub fn closed_loop(config: &PamlLinearConfig, fit: ModelFit, seed: u64) -> Resul
     for _ in 0..config.iterations {
         let batch = system.rollouts(&k, config.real_episodes, &mut rng)?;
         data.episodes.extend(batch.episodes.iter().cloned());
-        let mut m = class.fit_mle(&data)?;
+        let mut m = match fit {
+            ModelFit::Vaml => class.fit_value_aware(&data)?,
+            ModelFit::Mle | ModelFit::Paml => class.fit_mle(&data)?,
+        };
         if fit == ModelFit::Paml {
             let g_real = reinforce_gradient(&batch, system.policy_std);
             let noise = ModelNoise::draw(
