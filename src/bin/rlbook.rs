@@ -279,6 +279,13 @@ impl TrainArgs {
         ]
     }
 
+    /// The run folder: `--out`, or `runs/latest`.
+    fn out_dir(&self) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("runs/latest"))
+    }
+
     /// Fails if `--resume` was given to `algorithm` (shown as `display`, e.g. "Dyna-Q"), whose
     /// runs keep no optimizer or rollout state to continue from.
     fn refuse_resume(&self, algorithm: &str, display: &str) -> Result<()> {
@@ -521,10 +528,7 @@ fn train(args: TrainArgs) -> Result<()> {
                         gae_lambda: args.gae_lambda.or(defaults.gae_lambda),
                         ..defaults
                     };
-                    let out = args
-                        .out
-                        .clone()
-                        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+                    let out = args.out_dir();
                     (Reinforce::new(&config)?, out)
                 }
             };
@@ -617,10 +621,7 @@ fn train_ppo(args: &TrainArgs) -> Result<()> {
     };
     config.validate()?;
     env::make(&config.env)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let bar = progress_bar(config.total_steps as u64);
     let run = rlbook::pg::ppo::train(&config, &mut |log| {
         bar.set_position(log.env_steps as u64);
@@ -690,10 +691,7 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
         kappa: args.kappa.unwrap_or(d.kappa),
     };
     config.validate()?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let started = std::time::Instant::now();
     let bar = progress_bar(config.episodes as u64);
     let run = rlbook::mbrl::dyna::train(&config, &mut |log| {
@@ -744,10 +742,7 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
             .iters
             .unwrap_or(rlbook::experiments::ch06::ITERVAML_ITERATIONS),
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let started = std::time::Instant::now();
     let logs = rlbook::experiments::ch06::itervaml_chain_run(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
@@ -786,10 +781,7 @@ fn train_paml(args: &TrainArgs) -> Result<()> {
         blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
         iterations: args.iters.unwrap_or(ch07::ITERATIONS),
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let started = std::time::Instant::now();
     let logs = ch07::paml_chain_run(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
@@ -831,10 +823,7 @@ fn train_paml_linear(args: &TrainArgs) -> Result<()> {
         ..d
     };
     let seed = args.seed.unwrap_or(1);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let started = std::time::Instant::now();
     let run = closed_loop(&config, fit, seed)?;
     let wall_s = started.elapsed().as_secs_f64();
@@ -1044,10 +1033,7 @@ fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
         },
         ..d
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/latest"));
+    let out = args.out_dir();
     let bar = progress_bar(config.real_steps as u64);
     let run = rlbook::mbrl::dyna_continuous::train(&config, &mut |log| {
         bar.set_position(log.real_steps as u64);
