@@ -4,7 +4,7 @@
 //!
 //! | lecture section | module |
 //! |---|---|
-//! | numerics the algorithms share | [`nn`], [`dist`], [`optim`], [`linalg`] |
+//! | numerics the algorithms share | [`nn`], [`dist`], [`optim`], [`linalg`], [`stats`] |
 //! | environments (gymnasium-exact classic control, finite MDPs) | [`mod@env`], [`exact`] |
 //! | policies, rollouts | [`policy`], [`rollout`] |
 //! | Lecture 1 — policy gradient: REINFORCE | [`pg::reinforce`] |
@@ -41,6 +41,7 @@ pub mod render;
 pub mod replay;
 pub mod rollout;
 pub mod runlog;
+pub mod stats;
 pub mod value;
 
 pub use error::{Error, Result};
