@@ -1,11 +1,12 @@
-//! The env layer's contract: the checker on every env, TimeLimit, episode statistics, and the
-//! vectorized env (auto-reset, per-copy seeding, parallel stepping bitwise equal to sequential).
+//! The env layer's contract: the checker on every env, TimeLimit, episode statistics, the
+//! vectorized env (auto-reset, per-copy seeding, parallel stepping bitwise equal to sequential),
+//! and snapshots (a restored env, alone or vectorized, continues bitwise).
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
 use rlbook::env::tabular::FiniteMdp;
-use rlbook::env::{check_env, make, Action, EpisodeStats, TimeLimit, VecEnv, ENV_NAMES};
+use rlbook::env::{check_env, make, Action, Env, EpisodeStats, TimeLimit, VecEnv, ENV_NAMES};
 
 #[test]
 fn every_registered_env_passes_the_checker() {
@@ -120,4 +121,173 @@ fn vec_env_copies_have_their_own_seeded_streams_and_auto_reset() {
     assert!(ends >= 4);
     let err = venv.step(&[Action::Discrete(1)]).unwrap_err().to_string();
     assert_eq!(err, "actions.len() = 1: must equal num_envs = 2");
+}
+
+/// One step, as bits: observation (followed by the reset observation when the episode ended),
+/// reward, terminated, truncated.
+type StepBits = (Vec<u64>, u64, bool, bool);
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Steps `env` with random actions from `rng`, resetting (without a seed) after every episode.
+fn play(env: &mut dyn Env, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<StepBits> {
+    let space = env.action_space();
+    (0..steps)
+        .map(|_| {
+            let s = env.step(&random_action(&space, rng)).unwrap();
+            let mut obs = bits(&s.obs);
+            if s.terminated || s.truncated {
+                obs.extend(bits(&env.reset(None)));
+            }
+            (obs, s.reward.to_bits(), s.terminated, s.truncated)
+        })
+        .collect()
+}
+
+/// A JSON round trip, as a checkpoint stores a snapshot.
+fn through_json<T: serde::Serialize + serde::de::DeserializeOwned>(x: &T) -> T {
+    serde_json::from_str(&serde_json::to_string(x).unwrap()).unwrap()
+}
+
+/// The robots restore exactly except the hopper, whose contacts carry solver state (warm-started
+/// impulses, contact pairs) that its joint coordinates do not hold.
+const NOT_SNAPSHOT: &[&str] = &["robot-hopper"];
+
+#[test]
+fn a_restored_env_continues_bitwise() {
+    for (name, _) in ENV_NAMES {
+        let mut env = make(name).unwrap();
+        if NOT_SNAPSHOT.contains(name) {
+            let err = env.snapshot().unwrap_err().to_string();
+            assert!(err.contains("cannot be snapshot"), "{name}: {err}");
+            continue;
+        }
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        env.reset(Some(11));
+        // Long enough for every env with a time limit to end episodes (Acrobot-v1 truncates at
+        // 500), so that the snapshot holds an RNG stream that resets have advanced.
+        let warmup = play(env.as_mut(), &mut rng, 700);
+        let ended = warmup.iter().any(|s| s.2 || s.3);
+        assert!(ended || env.max_episode_steps().is_none(), "{name}: no end");
+        let snapshot = through_json(&env.snapshot().unwrap());
+        let mut actions = rng.clone();
+        let expected = play(env.as_mut(), &mut rng, 500);
+
+        // A fresh env, never reset: everything it needs comes from the snapshot.
+        let mut fresh = make(name).unwrap();
+        fresh.restore(&snapshot).unwrap();
+        assert_eq!(fresh.snapshot().unwrap(), snapshot, "{name}");
+        let replayed = play(fresh.as_mut(), &mut actions, 500);
+        assert!(replayed == expected, "{name}: the restored env diverges");
+    }
+}
+
+#[test]
+fn a_snapshot_after_the_last_step_keeps_the_episode_ended() {
+    let mut env = make("cartpole").unwrap();
+    env.reset(Some(0));
+    while !env.step(&Action::Discrete(1)).unwrap().terminated {}
+    let snapshot = env.snapshot().unwrap();
+    let mut fresh = make("cartpole").unwrap();
+    fresh.restore(&snapshot).unwrap();
+    let err = fresh.step(&Action::Discrete(0)).unwrap_err().to_string();
+    assert!(err.contains("after the episode ended"), "{err}");
+    assert_eq!(fresh.reset(None), env.reset(None));
+}
+
+#[test]
+fn a_snapshot_of_another_env_is_refused_and_changes_nothing() {
+    let mut cartpole = make("cartpole").unwrap();
+    cartpole.reset(Some(1));
+    let snapshot = cartpole.snapshot().unwrap();
+    let mut pendulum = make("pendulum").unwrap();
+    pendulum.reset(Some(2));
+    let before = pendulum.snapshot().unwrap();
+    let err = pendulum.restore(&snapshot).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        "snapshot id = CartPole-v1: must be Pendulum-v1, the env it is restored into"
+    );
+    assert_eq!(pendulum.snapshot().unwrap(), before);
+
+    // The time limit is part of the snapshot: a bare env or another limit is refused.
+    let mut bare = rlbook::env::classic::CartPole::new();
+    let err = bare.restore(&snapshot).unwrap_err().to_string();
+    assert!(
+        err.starts_with("snapshot wrapper = TimeLimit: is not a wrapper"),
+        "{err}"
+    );
+    let mut other = TimeLimit::new(rlbook::env::classic::CartPole::new(), 100).unwrap();
+    let err = other.restore(&snapshot).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        "snapshot TimeLimit max_steps = 500: must be 100, this env's limit"
+    );
+    let base = rlbook::env::classic::CartPole::new().snapshot().unwrap();
+    let err = other.restore(&base).unwrap_err().to_string();
+    assert!(
+        err.starts_with("snapshot wrapper = none: must be TimeLimit"),
+        "{err}"
+    );
+
+    // An env that keeps no snapshot says so.
+    let err = rlbook::env::robots::RapierHopper::new()
+        .snapshot()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("env = RapierHopper-v0: cannot be snapshot"),
+        "{err}"
+    );
+}
+
+/// Everything a vectorized step reports, as bits.
+fn vec_play(venv: &mut VecEnv, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<Vec<u64>> {
+    let space = venv.action_space();
+    (0..steps)
+        .map(|_| {
+            let actions: Vec<Action> = (0..venv.num_envs())
+                .map(|_| random_action(&space, rng))
+                .collect();
+            let s = venv.step(&actions).unwrap();
+            let mut out = bits(venv.obs());
+            out.extend(bits(&s.rewards));
+            out.extend(s.terminated.iter().chain(&s.truncated).map(|&b| b as u64));
+            for f in s.final_obs.iter().flatten() {
+                out.extend(bits(f));
+            }
+            out
+        })
+        .collect()
+}
+
+#[test]
+fn a_restored_vec_env_continues_bitwise() {
+    for name in ["cartpole", "pendulum", "acrobot"] {
+        let mut venv = VecEnv::new(|| make(name), 3, 5).unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
+        vec_play(&mut venv, &mut rng, 700);
+        let snapshots = through_json(&venv.snapshot().unwrap());
+        let mut actions = rng.clone();
+        let obs = venv.obs().to_vec();
+        let expected = vec_play(&mut venv, &mut rng, 500);
+
+        let mut fresh = VecEnv::new(|| make(name), 3, 99).unwrap();
+        fresh.restore(&snapshots).unwrap();
+        assert_eq!(bits(fresh.obs()), bits(&obs), "{name}");
+        let replayed = vec_play(&mut fresh, &mut actions, 500);
+        assert!(replayed == expected, "{name}: the restored copies diverge");
+    }
+    let mut venv = VecEnv::new(|| make("cartpole"), 2, 0).unwrap();
+    let snapshots = venv.snapshot().unwrap();
+    let err = venv.restore(&snapshots[..1]).unwrap_err().to_string();
+    assert_eq!(err, "snapshots.len() = 1: must equal num_envs = 2");
+    // A refused copy leaves every copy as it was.
+    let before = venv.snapshot().unwrap();
+    let mut mixed = snapshots.clone();
+    mixed[1] = make("pendulum").unwrap().snapshot().unwrap();
+    assert!(venv.restore(&mixed).is_err());
+    assert_eq!(venv.snapshot().unwrap(), before);
 }

@@ -9,15 +9,19 @@
 //! - [`robots`]: cart-pole, pendulum, acrobot, reacher and hopper simulated with rapier;
 //! - [`tabular`]: finite MDPs with explicit dynamics, where exact answers exist;
 //! - [`TimeLimit`], [`VecEnv`], [`EpisodeStats`]: the wrappers every algorithm uses;
-//! - [`check_env`]: the checker every env passes.
+//! - [`check_env`]: the checker every env passes;
+//! - [`EnvSnapshot`]: everything that decides an env's future ([`Env::snapshot`],
+//!   [`Env::restore`], [`VecEnv::snapshot`]), so that a saved run continues bitwise.
 
 pub mod checker;
 pub mod classic;
 pub mod robots;
+mod snapshot;
 pub mod tabular;
 mod vec_env;
 
 pub use checker::check_env;
+pub use snapshot::{cannot_snapshot, EnvSnapshot, WrapperSnapshot};
 pub use vec_env::{VecEnv, VecStep};
 
 use crate::error::{Error, Result};
@@ -201,6 +205,22 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<usize> {
         None
     }
+    /// Everything that decides the env's future (state, RNG stream, episode flags, wrapper
+    /// state), so that [`Env::restore`] can continue from here bitwise.
+    ///
+    /// The default refuses with [`cannot_snapshot`]'s error.
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        Err(cannot_snapshot(self.id()))
+    }
+    /// Puts the env back where [`Env::snapshot`] found it: stepping afterwards gives bitwise the
+    /// same results as the env the snapshot was taken from. A snapshot of another env (another
+    /// id, other wrappers) is refused and the env is left unchanged.
+    ///
+    /// The default refuses with [`cannot_snapshot`]'s error.
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        let _ = snapshot;
+        Err(cannot_snapshot(self.id()))
+    }
 
     /// Allocating form of [`Env::reset_into`].
     fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
@@ -305,6 +325,36 @@ impl<E: Env> Env for TimeLimit<E> {
     fn max_episode_steps(&self) -> Option<usize> {
         Some(self.max_steps)
     }
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        let layer = TimeLimitState {
+            max_steps: self.max_steps,
+            elapsed: self.elapsed,
+            done: self.done,
+        };
+        self.inner.snapshot()?.push_wrapper("TimeLimit", &layer)
+    }
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        let (layer, inner): (TimeLimitState, _) = snapshot.pop_wrapper("TimeLimit", self.id())?;
+        if layer.max_steps != self.max_steps {
+            return Err(Error::invalid(
+                "snapshot TimeLimit max_steps",
+                layer.max_steps,
+                format!("must be {}, this env's limit", self.max_steps),
+            ));
+        }
+        self.inner.restore(&inner)?;
+        self.elapsed = layer.elapsed;
+        self.done = layer.done;
+        Ok(())
+    }
+}
+
+/// A [`TimeLimit`]'s layer of an [`EnvSnapshot`].
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TimeLimitState {
+    max_steps: usize,
+    elapsed: usize,
+    done: bool,
 }
 
 /// Running statistics of finished episodes: return and length, like gymnasium's

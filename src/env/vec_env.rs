@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 
-use super::{Action, Env, Space};
+use super::{Action, Env, EnvSnapshot, Space};
 use crate::error::{check_at_least, Error, Result};
 
 /// What one vectorized step reports, one entry per copy.
@@ -91,6 +91,43 @@ impl VecEnv {
     /// Current observation of copy `i`.
     pub fn obs_of(&self, i: usize) -> &[f64] {
         &self.obs[i * self.obs_dim..(i + 1) * self.obs_dim]
+    }
+
+    /// A snapshot of every copy, in order (see [`Env::snapshot`]).
+    pub fn snapshot(&self) -> Result<Vec<EnvSnapshot>> {
+        self.envs.iter().map(|env| env.snapshot()).collect()
+    }
+
+    /// Restores every copy from `snapshots` (one per copy, as [`VecEnv::snapshot`] took them) and
+    /// the current observations from the restored states, so that the next [`VecEnv::step`]
+    /// continues bitwise where the snapshot was taken. If a copy refuses, every copy is put back
+    /// as it was and the error returned.
+    pub fn restore(&mut self, snapshots: &[EnvSnapshot]) -> Result<()> {
+        let n = self.envs.len();
+        if snapshots.len() != n {
+            return Err(Error::invalid(
+                "snapshots.len()",
+                snapshots.len(),
+                format!("must equal num_envs = {n}"),
+            ));
+        }
+        let before = self.snapshot()?;
+        let restored = self
+            .envs
+            .iter_mut()
+            .zip(snapshots)
+            .try_for_each(|(env, s)| env.restore(s));
+        if let Err(e) = restored {
+            for (env, s) in self.envs.iter_mut().zip(&before) {
+                env.restore(s)?;
+            }
+            return Err(e);
+        }
+        let d = self.obs_dim;
+        for (env, obs) in self.envs.iter().zip(self.obs.chunks_mut(d)) {
+            env.observe(obs);
+        }
+        Ok(())
     }
 
     /// Steps every copy with its action; finished copies reset within the step.

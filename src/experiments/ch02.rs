@@ -364,6 +364,12 @@ impl Env for RewardShift {
     fn max_episode_steps(&self) -> Option<usize> {
         self.inner.max_episode_steps()
     }
+    fn snapshot(&self) -> Result<crate::env::EnvSnapshot> {
+        self.inner.snapshot()
+    }
+    fn restore(&mut self, snapshot: &crate::env::EnvSnapshot) -> Result<()> {
+        self.inner.restore(snapshot)
+    }
 }
 
 /// The markdown table of a measurement: bias (largest z-score against the exact gradient, when

@@ -5,8 +5,11 @@ use std::f64::consts::PI;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{stepped_after_done, Action, Env, Space, StepOutcome};
+use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
+
+/// The layout of the state, as errors name it.
+const LAYOUT: &str = "[theta1, theta2, theta1_dot, theta2_dot]";
 
 /// Acrobot-v1 with the "book" dynamics (Sutton & Barto), bit for bit as gymnasium 1.4.
 ///
@@ -222,7 +225,7 @@ impl Env for Acrobot {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.state = super::checked_state(state, "[theta1, theta2, theta1_dot, theta2_dot]")?;
+        self.state = super::checked_state(state, LAYOUT)?;
         self.done = false;
         Ok(())
     }
@@ -238,5 +241,17 @@ impl Env for Acrobot {
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(Self::MAX_EPISODE_STEPS)
+    }
+
+    /// The float64 state, the RNG stream and the done flag.
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        let state = self.state.to_vec();
+        let rng = Some(self.rng.clone());
+        Ok(EnvSnapshot::base(self.id(), state, rng, self.done, 0))
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        (self.state, self.rng, self.done) = super::snapshot_parts(snapshot, self.id(), LAYOUT)?;
+        Ok(())
     }
 }

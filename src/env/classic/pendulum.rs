@@ -5,8 +5,11 @@ use std::f64::consts::PI;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{stepped_after_done, Action, Env, Space, StepOutcome};
+use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
+
+/// The layout of the state, as errors name it.
+const LAYOUT: &str = "[theta, theta_dot]";
 
 /// Pendulum-v1, bit for bit as gymnasium 1.4 under numpy 2 computes it.
 ///
@@ -158,7 +161,7 @@ impl Env for Pendulum {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.state = super::checked_state(state, "[theta, theta_dot]")?;
+        self.state = super::checked_state(state, LAYOUT)?;
         self.done = false;
         Ok(())
     }
@@ -174,5 +177,17 @@ impl Env for Pendulum {
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(Self::MAX_EPISODE_STEPS)
+    }
+
+    /// The float64 state, the RNG stream and the done flag.
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        let state = self.state.to_vec();
+        let rng = Some(self.rng.clone());
+        Ok(EnvSnapshot::base(self.id(), state, rng, self.done, 0))
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        (self.state, self.rng, self.done) = super::snapshot_parts(snapshot, self.id(), LAYOUT)?;
+        Ok(())
     }
 }

@@ -7,8 +7,8 @@ use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{Action, Env, Space, StepOutcome};
-use crate::error::Result;
+use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::error::{Error, Result};
 
 /// gymnasium's Hopper-v5 on rapier, in the x–z plane (rapier's y is up).
 ///
@@ -143,6 +143,16 @@ impl RapierHopper {
         self.sim.set_qv(&s[..6], &s[6..]);
     }
 
+    fn contacts_not_restored() -> Error {
+        Error::invalid(
+            "env",
+            "RapierHopper-v0",
+            "cannot be snapshot: its ground contacts keep solver state (warm-started impulses) \
+             that its joint coordinates do not hold, so a restored hopper would not continue \
+             bitwise",
+        )
+    }
+
     // ANCHOR: hopper_healthy
     /// Whether the state is healthy (the episode goes on): torso high and upright enough and
     /// every entry but x and z within ±[`RapierHopper::STATE_RANGE`].
@@ -238,6 +248,18 @@ impl Env for RapierHopper {
         for (o, v) in obs[5..].iter_mut().zip(&s[6..]) {
             *o = v.clamp(-10.0, 10.0);
         }
+    }
+
+    /// Refused: the ground contacts carry solver state from step to step (contact pairs and
+    /// their warm-started impulses) that the joint coordinates do not hold, so a hopper rebuilt
+    /// from its state leaves the original trajectory within a few steps of the next contact.
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        Err(Self::contacts_not_restored())
+    }
+
+    /// Refused, as [`RapierHopper::snapshot`] is.
+    fn restore(&mut self, _snapshot: &EnvSnapshot) -> Result<()> {
+        Err(Self::contacts_not_restored())
     }
 
     fn max_episode_steps(&self) -> Option<usize> {

@@ -33,7 +33,9 @@ pub use hopper::RapierHopper;
 pub use pendulum::RapierPendulum;
 pub use reacher::RapierReacher;
 
-use crate::env::{Action, Env, Space};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::env::{Action, Env, EnvSnapshot, Space};
 use crate::error::{Error, Result};
 
 /// One piece of a robot's picture, in world coordinates (metres).
@@ -150,8 +152,21 @@ fn begin_step(
     Ok(())
 }
 
+/// A robot's snapshot: its state as [`Env::state`] reports it (joint coordinates and velocities,
+/// which `Sim::set_qv` writes back exactly), its RNG stream and its done flag.
+fn snapshot_of(env: &dyn Env, rng: &Xoshiro256PlusPlus, done: bool) -> EnvSnapshot {
+    EnvSnapshot::base(env.id(), env.state(), Some(rng.clone()), done, 0)
+}
+
+/// The RNG stream and done flag of a snapshot of robot `id`, checked before the robot changes
+/// (its state is then written by `set_state`, which checks it first).
+fn snapshot_rng(snapshot: &EnvSnapshot, id: &str) -> Result<(Xoshiro256PlusPlus, bool)> {
+    snapshot.check_base(id)?;
+    Ok((snapshot.rng_of()?, snapshot.done))
+}
+
 /// Reseeds a robot's RNG stream when `reset` is given a seed (and keeps the stream otherwise).
-fn reseed(rng: &mut rand_xoshiro::Xoshiro256PlusPlus, seed: Option<u64>) {
+fn reseed(rng: &mut Xoshiro256PlusPlus, seed: Option<u64>) {
     if let Some(seed) = seed {
         *rng = rand::SeedableRng::seed_from_u64(seed);
     }

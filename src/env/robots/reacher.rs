@@ -8,7 +8,7 @@ use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{Action, Env, Space, StepOutcome};
+use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// MuJoCo's Reacher task on rapier: a two-link arm lying on a table (no gravity), shoulder at
@@ -201,6 +201,17 @@ impl Env for RapierReacher {
             tip[0] - tx,
             tip[1] - ty,
         ]);
+    }
+
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        Ok(super::snapshot_of(self, &self.rng, self.done))
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        let (rng, done) = super::snapshot_rng(snapshot, self.id())?;
+        self.set_state(&snapshot.state)?;
+        (self.rng, self.done) = (rng, done);
+        Ok(())
     }
 
     fn max_episode_steps(&self) -> Option<usize> {

@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 
 use super::FiniteMdp;
-use crate::env::{Action, Env, Space, StepOutcome};
+use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// A [`FiniteMdp`] whose observation is `φ(s)` instead of the index `s`.
@@ -108,6 +108,12 @@ impl Env for Featurized {
     }
     fn max_episode_steps(&self) -> Option<usize> {
         self.mdp.max_episode_steps()
+    }
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        self.mdp.snapshot()
+    }
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        self.mdp.restore(snapshot)
     }
 }
 

@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde_json::Value;
 
-use crate::env::{stepped_after_done, Action, Env, Space, StepOutcome};
+use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// Tolerance for "sums to 1" checks on probability rows.
@@ -488,6 +488,18 @@ impl Env for FiniteMdp {
 
     fn observe(&self, obs: &mut [f64]) {
         obs[0] = self.state as f64;
+    }
+
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        let (state, rng) = (vec![self.state as f64], Some(self.rng.clone()));
+        Ok(EnvSnapshot::base(&self.name, state, rng, self.done, 0))
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        snapshot.check_base(&self.name)?;
+        let state = super::state_index(&snapshot.state, self.n_states, |_| true, "an integer")?;
+        (self.state, self.rng, self.done) = (state, snapshot.rng_of()?, snapshot.done);
+        Ok(())
     }
 }
 

@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use crate::env::{stepped_after_done, Action, Env, Space, StepOutcome};
+use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 use super::{FiniteMdp, FiniteMdpSpec};
@@ -402,5 +402,30 @@ impl Env for GridMaze {
 
     fn observe(&self, obs: &mut [f64]) {
         obs[0] = self.state as f64;
+    }
+
+    /// The cell, the done flag and the step count (which decides the walls); no RNG.
+    fn snapshot(&self) -> Result<EnvSnapshot> {
+        let state = vec![self.state as f64];
+        Ok(EnvSnapshot::base(
+            &self.name, state, None, self.done, self.steps,
+        ))
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
+        snapshot.check_base(&self.name)?;
+        // Any cell: the agent may stand where a wall appeared, or on the goal after the last step.
+        let n = self.rows * self.cols;
+        self.state = super::state_index(&snapshot.state, n, |_| true, "an integer")?;
+        // The walls changed at the step counted `after`, so they are the second layout exactly
+        // when more than `after` steps were taken.
+        let walls = match &self.change {
+            Some((after, walls)) if snapshot.clock > *after => walls,
+            _ => &self.initial_walls,
+        };
+        self.walls.clone_from(walls);
+        self.steps = snapshot.clock;
+        self.done = snapshot.done;
+        Ok(())
     }
 }
