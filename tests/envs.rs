@@ -1,4 +1,5 @@
-//! The env layer's contract: the checker on every env, TimeLimit, episode statistics, the
+//! The env layer's contract: the checker on every env, the wrappers (time limit, reward shift,
+//! episode statistics, NaN guard), the
 //! vectorized env (auto-reset, per-copy seeding, parallel stepping bitwise equal to sequential),
 //! and snapshots (a restored env, alone or vectorized, continues bitwise).
 
@@ -6,7 +7,11 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
 use rlbook::env::tabular::FiniteMdp;
-use rlbook::env::{check_env, make, Action, Env, EpisodeStats, TimeLimit, VecEnv, ENV_NAMES};
+use rlbook::env::wrappers::Wrapper;
+use rlbook::env::{
+    check_env, make, Action, Env, NanGuard, RecordEpisodeStatistics, RewardShift, StepOutcome,
+    TimeLimit, VecEnv, ENV_NAMES,
+};
 
 #[test]
 fn every_registered_env_passes_the_checker() {
@@ -47,14 +52,144 @@ fn time_limit_truncates_and_refuses_further_steps() {
 }
 
 #[test]
-fn episode_stats_close_episodes() {
-    let mut stats = EpisodeStats::default();
-    for (r, done) in [(1.0, false), (2.0, true), (5.0, true), (1.0, false)] {
-        stats.record(r, done);
+fn record_episode_statistics_closes_episodes_and_drops_the_one_a_reset_cuts() {
+    let mut env = RecordEpisodeStatistics::new(make("cartpole").unwrap());
+    env.reset(Some(0));
+    assert_eq!(env.mean_return(), None);
+    let mut lengths = vec![0];
+    for _ in 0..100 {
+        let s = env.step(&Action::Discrete(1)).unwrap();
+        *lengths.last_mut().unwrap() += 1;
+        if s.terminated || s.truncated {
+            env.reset(None);
+            lengths.push(0);
+        }
     }
-    assert_eq!(stats.returns, vec![3.0, 5.0]);
-    assert_eq!(stats.lengths, vec![2, 1]);
-    assert_eq!(stats.mean_return(), Some(4.0));
+    lengths.pop();
+    env.step(&Action::Discrete(1)).unwrap();
+    env.reset(None);
+    assert_eq!(env.lengths(), lengths.as_slice());
+    // CartPole pays 1 per step.
+    let returns: Vec<f64> = lengths.iter().map(|&l| l as f64).collect();
+    assert_eq!(env.returns(), returns.as_slice());
+    assert_eq!(env.mean_length(), env.mean_return());
+    env.clear();
+    assert!(env.returns().is_empty() && env.lengths().is_empty());
+}
+
+/// CartPole whose observation (or reward) turns non-finite after `healthy` steps: a wrapper that
+/// writes only the step it changes.
+struct Poisoned {
+    inner: Box<dyn Env>,
+    healthy: usize,
+    steps: usize,
+    reward: bool,
+}
+
+impl Wrapper for Poisoned {
+    type Inner = Box<dyn Env>;
+    fn inner(&self) -> &Box<dyn Env> {
+        &self.inner
+    }
+    fn inner_mut(&mut self) -> &mut Box<dyn Env> {
+        &mut self.inner
+    }
+    fn step_into(this: &mut Self, action: &Action, obs: &mut [f64]) -> rlbook::Result<StepOutcome> {
+        let mut out = this.inner.step_into(action, obs)?;
+        this.steps += 1;
+        if this.steps > this.healthy {
+            if this.reward {
+                out.reward = f64::NAN;
+            } else {
+                obs[1] = f64::INFINITY;
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[test]
+fn the_nan_guard_names_the_quantity_and_the_step() {
+    for (reward, quantity) in [(false, "observation[1]"), (true, "reward")] {
+        let poisoned = Poisoned {
+            inner: make("cartpole").unwrap(),
+            healthy: 5,
+            steps: 0,
+            reward,
+        };
+        let mut env = NanGuard::new(poisoned);
+        env.reset(Some(0));
+        for _ in 0..5 {
+            env.step(&Action::Discrete(0)).unwrap();
+        }
+        let err = env.step(&Action::Discrete(1)).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            format!(
+                "training stopped at iteration 6: the {quantity} of CartPole-v1 became NaN or \
+                 infinite"
+            )
+        );
+    }
+}
+
+#[test]
+fn wrappers_change_only_what_they_say() {
+    let mut bare = make("pendulum").unwrap();
+    let mut shifted = RewardShift::new(make("pendulum").unwrap(), 0.5).unwrap();
+    let mut guarded = NanGuard::new(RecordEpisodeStatistics::new(make("pendulum").unwrap()));
+    assert_eq!(shifted.id(), "Pendulum-v1");
+    assert_eq!(guarded.max_episode_steps(), Some(200));
+    assert_eq!(bare.reset(Some(4)), shifted.reset(Some(4)));
+    assert_eq!(bare.reset(Some(4)), guarded.reset(Some(4)));
+    for t in 0..200 {
+        let a = Action::Continuous(vec![(t as f64 * 0.1).sin()]);
+        let (b, s, g) = (
+            bare.step(&a).unwrap(),
+            shifted.step(&a).unwrap(),
+            guarded.step(&a).unwrap(),
+        );
+        assert_eq!(bits(&b.obs), bits(&s.obs));
+        assert_eq!(bits(&b.obs), bits(&g.obs));
+        assert_eq!((b.reward + 0.5).to_bits(), s.reward.to_bits());
+        assert_eq!(b.reward.to_bits(), g.reward.to_bits());
+        assert_eq!((b.terminated, b.truncated), (g.terminated, g.truncated));
+    }
+    assert_eq!(guarded.inner().lengths(), &[200]);
+    assert_eq!(bare.state(), shifted.state());
+    let err = RewardShift::new(make("pendulum").unwrap(), f64::NAN)
+        .err()
+        .unwrap();
+    assert_eq!(err.to_string(), "reward shift = NaN: must be finite");
+}
+
+#[test]
+fn a_stack_of_wrappers_restores_bitwise() {
+    let stack = || {
+        NanGuard::new(RecordEpisodeStatistics::new(
+            RewardShift::new(make("acrobot").unwrap(), -1.0).unwrap(),
+        ))
+    };
+    let mut env = stack();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+    env.reset(Some(6));
+    play(&mut env, &mut rng, 1200);
+    let snapshot = through_json(&env.snapshot().unwrap());
+    assert_eq!(snapshot.wrappers.len(), 3);
+    let mut actions = rng.clone();
+    let expected = play(&mut env, &mut rng, 600);
+    let mut fresh = stack();
+    fresh.restore(&snapshot).unwrap();
+    assert!(play(&mut fresh, &mut actions, 600) == expected);
+    assert_eq!(fresh.inner().returns(), env.inner().returns());
+    assert!(!env.inner().returns().is_empty());
+    // The layers must match: a stack without the statistics is refused.
+    let mut other = NanGuard::new(make("acrobot").unwrap());
+    let err = other.restore(&snapshot).unwrap_err().to_string();
+    assert!(
+        err.starts_with("snapshot wrapper = RecordEpisodeStatistics: must be TimeLimit"),
+        "{err}"
+    );
 }
 
 /// Observations, rewards, terminated and truncated flags after one vectorized step.

@@ -8,7 +8,9 @@
 //! - [`classic`]: CartPole-v1, Pendulum-v1, Acrobot-v1, matched to gymnasium 1.4 step for step;
 //! - [`robots`]: cart-pole, pendulum, acrobot, reacher and hopper simulated with rapier;
 //! - [`tabular`]: finite MDPs with explicit dynamics, where exact answers exist;
-//! - [`TimeLimit`], [`VecEnv`], [`EpisodeStats`]: the wrappers every algorithm uses;
+//! - [`wrappers`]: [`TimeLimit`], [`RewardShift`], [`RecordEpisodeStatistics`], [`NanGuard`],
+//!   each written as a [`wrappers::Wrapper`] that overrides only what it changes;
+//! - [`VecEnv`]: `N` copies stepped together, with auto-reset;
 //! - [`check_env`]: the checker every env passes;
 //! - [`EnvSnapshot`]: everything that decides an env's future ([`Env::snapshot`],
 //!   [`Env::restore`], [`VecEnv::snapshot`]), so that a saved run continues bitwise.
@@ -19,10 +21,12 @@ pub mod robots;
 mod snapshot;
 pub mod tabular;
 mod vec_env;
+pub mod wrappers;
 
 pub use checker::check_env;
 pub use snapshot::{cannot_snapshot, EnvSnapshot, WrapperSnapshot};
 pub use vec_env::{VecEnv, VecStep};
+pub use wrappers::{NanGuard, RecordEpisodeStatistics, RewardShift, TimeLimit};
 
 use crate::error::{Error, Result};
 
@@ -248,160 +252,6 @@ pub fn stepped_after_done(env: &str) -> Error {
         env: env.to_string(),
         message: "step() called after the episode ended; call reset() first".to_string(),
     }
-}
-
-/// Truncates episodes after `max_steps` steps, like gymnasium's `TimeLimit`.
-///
-/// `truncated` is set on the step at which the count reaches the limit, and may coincide with
-/// `terminated`.
-pub struct TimeLimit<E: Env> {
-    inner: E,
-    max_steps: usize,
-    elapsed: usize,
-    done: bool,
-}
-
-impl<E: Env> TimeLimit<E> {
-    /// Wraps `inner`, cutting episodes at `max_steps` (must be ≥ 1).
-    pub fn new(inner: E, max_steps: usize) -> Result<Self> {
-        crate::error::check_at_least("max_episode_steps", max_steps, 1)?;
-        Ok(TimeLimit {
-            inner,
-            max_steps,
-            elapsed: 0,
-            done: true,
-        })
-    }
-
-    /// Steps taken in the current episode.
-    pub fn elapsed(&self) -> usize {
-        self.elapsed
-    }
-
-    /// The wrapped env.
-    pub fn inner(&self) -> &E {
-        &self.inner
-    }
-}
-
-impl<E: Env> Env for TimeLimit<E> {
-    fn id(&self) -> &str {
-        self.inner.id()
-    }
-    fn observation_space(&self) -> Space {
-        self.inner.observation_space()
-    }
-    fn action_space(&self) -> Space {
-        self.inner.action_space()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        self.elapsed = 0;
-        self.done = false;
-        self.inner.reset_into(seed, obs);
-    }
-    fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        if self.done {
-            return Err(stepped_after_done(self.id()));
-        }
-        let mut out = self.inner.step_into(action, obs)?;
-        self.elapsed += 1;
-        if self.elapsed >= self.max_steps {
-            out.truncated = true;
-        }
-        self.done = out.done();
-        Ok(out)
-    }
-    fn state(&self) -> Vec<f64> {
-        self.inner.state()
-    }
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.inner.set_state(state)?;
-        self.done = false;
-        Ok(())
-    }
-    fn observe(&self, obs: &mut [f64]) {
-        self.inner.observe(obs)
-    }
-    fn max_episode_steps(&self) -> Option<usize> {
-        Some(self.max_steps)
-    }
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        let layer = TimeLimitState {
-            max_steps: self.max_steps,
-            elapsed: self.elapsed,
-            done: self.done,
-        };
-        self.inner.snapshot()?.push_wrapper("TimeLimit", &layer)
-    }
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        let (layer, inner): (TimeLimitState, _) = snapshot.pop_wrapper("TimeLimit", self.id())?;
-        if layer.max_steps != self.max_steps {
-            return Err(Error::invalid(
-                "snapshot TimeLimit max_steps",
-                layer.max_steps,
-                format!("must be {}, this env's limit", self.max_steps),
-            ));
-        }
-        self.inner.restore(&inner)?;
-        self.elapsed = layer.elapsed;
-        self.done = layer.done;
-        Ok(())
-    }
-}
-
-/// A [`TimeLimit`]'s layer of an [`EnvSnapshot`].
-#[derive(serde::Serialize, serde::Deserialize)]
-struct TimeLimitState {
-    max_steps: usize,
-    elapsed: usize,
-    done: bool,
-}
-
-/// Running statistics of finished episodes: return and length, like gymnasium's
-/// `RecordEpisodeStatistics`.
-#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
-pub struct EpisodeStats {
-    current_return: f64,
-    current_length: usize,
-    /// Returns of the finished episodes, in order.
-    pub returns: Vec<f64>,
-    /// Lengths of the finished episodes, in order.
-    pub lengths: Vec<usize>,
-}
-
-impl EpisodeStats {
-    /// Records one step; closes the episode when `done`.
-    pub fn record(&mut self, reward: f64, done: bool) {
-        self.current_return += reward;
-        self.current_length += 1;
-        if done {
-            self.returns.push(self.current_return);
-            self.lengths.push(self.current_length);
-            self.current_return = 0.0;
-            self.current_length = 0;
-        }
-    }
-
-    /// Forgets finished episodes (the one in progress is kept).
-    pub fn clear_finished(&mut self) {
-        self.returns.clear();
-        self.lengths.clear();
-    }
-
-    /// Mean return of the finished episodes, `None` if there are none.
-    pub fn mean_return(&self) -> Option<f64> {
-        mean(&self.returns)
-    }
-
-    /// Mean length of the finished episodes, `None` if there are none.
-    pub fn mean_length(&self) -> Option<f64> {
-        let l: Vec<f64> = self.lengths.iter().map(|&l| l as f64).collect();
-        mean(&l)
-    }
-}
-
-fn mean(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 /// Short names accepted by [`make`], with the registry ids they stand for.

@@ -9,7 +9,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use crate::env::tabular::{short_corridor_value, Featurized, FiniteMdp, FiniteMdpSpec};
-use crate::env::{make, Env, TimeLimit};
+use crate::env::{make, Env, RewardShift, TimeLimit};
 use crate::error::Result;
 use crate::exact::policy_gradient_exact;
 use crate::optim::OptimizerKind;
@@ -296,10 +296,7 @@ pub fn measure_cartpole(
         agent.update()?;
     }
     let policy = agent.state.policy.clone();
-    let mut env: Box<dyn Env> = Box::new(RewardShift {
-        inner: make("cartpole")?,
-        shift: reward_shift,
-    });
+    let mut env: Box<dyn Env> = Box::new(RewardShift::new(make("cartpole")?, reward_shift)?);
     let value = fitted_baseline(env.as_mut(), &policy, &[32], 1.0, 100, (0.02, 400), 11)?;
     let samples = sample_estimates(
         env.as_mut(),
@@ -320,56 +317,6 @@ pub fn measure_cartpole(
         .zip(&samples)
         .map(|(e, s)| summarize(*e, s, &direction))
         .collect())
-}
-
-/// An env whose every reward is shifted by a constant (the lecture's "scale variations").
-pub struct RewardShift {
-    /// The wrapped env.
-    pub inner: Box<dyn Env>,
-    /// Added to every reward.
-    pub shift: f64,
-}
-
-impl Env for RewardShift {
-    fn id(&self) -> &str {
-        self.inner.id()
-    }
-    fn observation_space(&self) -> crate::env::Space {
-        self.inner.observation_space()
-    }
-    fn action_space(&self) -> crate::env::Space {
-        self.inner.action_space()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        self.inner.reset_into(seed, obs)
-    }
-    fn step_into(
-        &mut self,
-        action: &crate::env::Action,
-        obs: &mut [f64],
-    ) -> Result<crate::env::StepOutcome> {
-        let mut out = self.inner.step_into(action, obs)?;
-        out.reward += self.shift;
-        Ok(out)
-    }
-    fn state(&self) -> Vec<f64> {
-        self.inner.state()
-    }
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.inner.set_state(state)
-    }
-    fn observe(&self, obs: &mut [f64]) {
-        self.inner.observe(obs)
-    }
-    fn max_episode_steps(&self) -> Option<usize> {
-        self.inner.max_episode_steps()
-    }
-    fn snapshot(&self) -> Result<crate::env::EnvSnapshot> {
-        self.inner.snapshot()
-    }
-    fn restore(&mut self, snapshot: &crate::env::EnvSnapshot) -> Result<()> {
-        self.inner.restore(snapshot)
-    }
 }
 
 /// The markdown table of a measurement: bias (largest z-score against the exact gradient, when

@@ -8,7 +8,8 @@
 use nalgebra::DMatrix;
 
 use super::FiniteMdp;
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::wrappers::Wrapper;
+use crate::env::{Action, Env, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// A [`FiniteMdp`] whose observation is `φ(s)` instead of the index `s`.
@@ -67,15 +68,20 @@ impl Featurized {
     }
 }
 
-impl Env for Featurized {
-    fn id(&self) -> &str {
-        self.mdp.id()
+/// Observes `φ(s)`; everything else (the id, the actions, the state, snapshots) is the MDP's.
+impl Wrapper for Featurized {
+    type Inner = FiniteMdp;
+    fn inner(&self) -> &FiniteMdp {
+        &self.mdp
     }
-    fn observation_space(&self) -> Space {
+    fn inner_mut(&mut self) -> &mut FiniteMdp {
+        &mut self.mdp
+    }
+    fn observation_space(this: &Self) -> Space {
         let col = |j: usize, f: fn(f64, f64) -> f64, init: f64| {
-            self.features.column(j).iter().fold(init, |a, &b| f(a, b))
+            this.features.column(j).iter().fold(init, |a, &b| f(a, b))
         };
-        let f = self.features.ncols();
+        let f = this.features.ncols();
         Space::Box {
             low: (0..f).map(|j| col(j, f64::min, f64::INFINITY)).collect(),
             high: (0..f)
@@ -83,37 +89,19 @@ impl Env for Featurized {
                 .collect(),
         }
     }
-    fn action_space(&self) -> Space {
-        self.mdp.action_space()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
+    fn reset_into(this: &mut Self, seed: Option<u64>, obs: &mut [f64]) {
         let mut s = [0.0];
-        self.mdp.reset_into(seed, &mut s);
-        self.write_features(s[0] as usize, obs);
+        this.mdp.reset_into(seed, &mut s);
+        this.write_features(s[0] as usize, obs);
     }
-    fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
+    fn step_into(this: &mut Self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         let mut s = [0.0];
-        let out = self.mdp.step_into(action, &mut s)?;
-        self.write_features(s[0] as usize, obs);
+        let out = this.mdp.step_into(action, &mut s)?;
+        this.write_features(s[0] as usize, obs);
         Ok(out)
     }
-    fn state(&self) -> Vec<f64> {
-        self.mdp.state()
-    }
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.mdp.set_state(state)
-    }
-    fn observe(&self, obs: &mut [f64]) {
-        self.write_features(self.mdp.current_state(), obs);
-    }
-    fn max_episode_steps(&self) -> Option<usize> {
-        self.mdp.max_episode_steps()
-    }
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        self.mdp.snapshot()
-    }
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        self.mdp.restore(snapshot)
+    fn observe(this: &Self, obs: &mut [f64]) {
+        this.write_features(this.mdp.current_state(), obs);
     }
 }
 
