@@ -254,6 +254,58 @@ pub fn stepped_after_done(env: &str) -> Error {
     }
 }
 
+/// The checks every env's `step_into` makes before it changes anything, in this order: the
+/// action is valid for `space` ([`Action::validate`]), the caller's observation buffer has
+/// `obs_len` entries, and the episode has not ended ([`stepped_after_done`]).
+pub fn begin_step(
+    id: &str,
+    done: bool,
+    action: &Action,
+    space: &Space,
+    obs: &[f64],
+    obs_len: usize,
+) -> Result<()> {
+    action.validate(space)?;
+    check_obs_len(obs, obs_len)?;
+    if done {
+        return Err(stepped_after_done(id));
+    }
+    Ok(())
+}
+
+/// Errors unless the caller's observation buffer has `n` entries.
+#[inline]
+pub(crate) fn check_obs_len(obs: &[f64], n: usize) -> Result<()> {
+    if obs.len() == n {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "obs buffer length",
+            obs.len(),
+            format!("must be {n}"),
+        ))
+    }
+}
+
+/// A state of `N` finite entries, or an error naming the layout.
+pub(crate) fn checked_state<const N: usize>(state: &[f64], layout: &str) -> Result<[f64; N]> {
+    let arr: [f64; N] = state.try_into().map_err(|_| {
+        Error::invalid(
+            "state",
+            format!("{state:?}"),
+            format!("must have {N} entries {layout}"),
+        )
+    })?;
+    if let Some(i) = arr.iter().position(|x| !x.is_finite()) {
+        return Err(Error::invalid(
+            format!("state[{i}]"),
+            arr[i],
+            "must be finite",
+        ));
+    }
+    Ok(arr)
+}
+
 /// Short names accepted by [`make`], with the registry ids they stand for.
 pub const ENV_NAMES: &[(&str, &str)] = &[
     ("cartpole", "CartPole-v1"),

@@ -3,7 +3,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -138,11 +138,7 @@ impl Env for CartPole {
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        action.validate(&self.action_space())?;
-        super::check_obs_len(obs, 4)?;
-        if self.done {
-            return Err(stepped_after_done(self.id()));
-        }
+        begin_step(self.id(), self.done, action, &self.action_space(), obs, 4)?;
         let force = match action {
             Action::Discrete(1) => Self::FORCE_MAG,
             _ => -Self::FORCE_MAG,

@@ -26,8 +26,9 @@ pub use pendulum::Pendulum;
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::env::checked_state;
 use crate::env::EnvSnapshot;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// The state, RNG stream and done flag of a snapshot of the base env `id`, all checked before
 /// the env changes (so that a refused `restore` leaves it as it was).
@@ -39,39 +40,6 @@ pub(crate) fn snapshot_parts<const N: usize>(
     snapshot.check_base(id)?;
     let state = checked_state(&snapshot.state, layout)?;
     Ok((state, snapshot.rng_of()?, snapshot.done))
-}
-
-/// Errors unless the caller's observation buffer has `n` entries.
-#[inline]
-pub(crate) fn check_obs_len(obs: &[f64], n: usize) -> Result<()> {
-    if obs.len() == n {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            "obs buffer length",
-            obs.len(),
-            format!("must be {n}"),
-        ))
-    }
-}
-
-/// A state of `N` finite entries, or an error naming the layout.
-pub(crate) fn checked_state<const N: usize>(state: &[f64], layout: &str) -> Result<[f64; N]> {
-    let arr: [f64; N] = state.try_into().map_err(|_| {
-        Error::invalid(
-            "state",
-            format!("{state:?}"),
-            format!("must have {N} entries {layout}"),
-        )
-    })?;
-    if let Some(i) = arr.iter().position(|x| !x.is_finite()) {
-        return Err(Error::invalid(
-            format!("state[{i}]"),
-            arr[i],
-            "must be finite",
-        ));
-    }
-    Ok(arr)
 }
 
 /// Writes `values` rounded to f32 (gymnasium's `np.array(..., dtype=float32)`) into `obs`.

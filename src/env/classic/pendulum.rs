@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -136,11 +136,7 @@ impl Env for Pendulum {
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        action.validate(&self.action_space)?;
-        super::check_obs_len(obs, 3)?;
-        if self.done {
-            return Err(stepped_after_done(self.id()));
-        }
+        begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
         let Action::Continuous(v) = action else {
             unreachable!("validate() accepts only a one-entry vector here")
         };

@@ -7,7 +7,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{Robot, Shape2d, View};
 use crate::env::classic::Acrobot;
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// Acrobot-v1's task on rapier, with Acrobot-v1's parameters: two links of 1 kg and 1 m, centres
@@ -115,7 +115,7 @@ impl Env for RapierAcrobot {
 
     // ANCHOR: acrobot_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        super::begin_step(self.id(), self.done, action, &self.action_space(), obs, 6)?;
+        begin_step(self.id(), self.done, action, &self.action_space(), obs, 6)?;
         let Action::Discrete(a) = action else {
             unreachable!("validate() accepts only an index here")
         };

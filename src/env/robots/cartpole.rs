@@ -7,7 +7,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::CartPole;
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// CartPole-v1's task on a rapier multibody: a cart (1 kg) slides on a frictionless prismatic
@@ -145,7 +145,7 @@ impl Env for RapierCartPole {
     // ANCHOR: cartpole_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         let space = self.action_space();
-        super::begin_step(self.id(), self.done, action, &space, obs, 4)?;
+        begin_step(self.id(), self.done, action, &space, obs, 4)?;
         let force = match action {
             Action::Discrete(1) => CartPole::FORCE_MAG,
             Action::Discrete(_) => -CartPole::FORCE_MAG,

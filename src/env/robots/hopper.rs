@@ -7,7 +7,7 @@ use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// gymnasium's Hopper-v5 on rapier, in the x–z plane (rapier's y is up).
@@ -208,7 +208,7 @@ impl Env for RapierHopper {
 
     // ANCHOR: hopper_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        super::begin_step(self.id(), self.done, action, &self.action_space, obs, 11)?;
+        begin_step(self.id(), self.done, action, &self.action_space, obs, 11)?;
         let a = continuous_action(action, &self.action_space);
         let x0 = self.sim.pose(1).translation.x;
         for (j, torque) in a[..3].iter().enumerate() {

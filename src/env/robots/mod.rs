@@ -133,25 +133,6 @@ fn continuous_action(action: &Action, space: &Space) -> [f64; 4] {
     out
 }
 
-/// The checks every robot's `step_into` makes first: a valid action, an observation buffer of
-/// `obs_len`, and an episode that has not ended.
-#[inline]
-fn begin_step(
-    id: &str,
-    done: bool,
-    action: &Action,
-    space: &Space,
-    obs: &[f64],
-    obs_len: usize,
-) -> Result<()> {
-    action.validate(space)?;
-    check_obs_len(obs, obs_len)?;
-    if done {
-        return Err(crate::env::stepped_after_done(id));
-    }
-    Ok(())
-}
-
 /// A robot's snapshot: its state as [`Env::state`] reports it (joint coordinates and velocities,
 /// which `Sim::set_qv` writes back exactly), its RNG stream and its done flag.
 fn snapshot_of(env: &dyn Env, rng: &Xoshiro256PlusPlus, done: bool) -> EnvSnapshot {
@@ -172,4 +153,4 @@ fn reseed(rng: &mut Xoshiro256PlusPlus, seed: Option<u64>) {
     }
 }
 
-use crate::env::classic::{check_obs_len, checked_state};
+use crate::env::checked_state;

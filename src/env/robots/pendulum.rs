@@ -9,7 +9,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::Pendulum;
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// Pendulum-v1's task on rapier: a uniform rod (1 kg, 1 m, inertia m l²/12 about its centre)
@@ -116,7 +116,7 @@ impl Env for RapierPendulum {
 
     // ANCHOR: pendulum_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        super::begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
+        begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
         let u = continuous_action(action, &self.action_space)[0];
         let [th, thdot] = self.state_array();
         let n = Pendulum::angle_normalize(th);

@@ -8,7 +8,7 @@ use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::Result;
 
 /// MuJoCo's Reacher task on rapier: a two-link arm lying on a table (no gravity), shoulder at
@@ -157,7 +157,7 @@ impl Env for RapierReacher {
 
     // ANCHOR: reacher_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        super::begin_step(self.id(), self.done, action, &self.action_space, obs, 10)?;
+        begin_step(self.id(), self.done, action, &self.action_space, obs, 10)?;
         let a = continuous_action(action, &self.action_space);
         self.sim.joint_torque(1, Self::TORQUE_SCALE * a[0]);
         self.sim.joint_torque(2, Self::TORQUE_SCALE * a[1]);

@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde_json::Value;
 
-use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// Tolerance for "sums to 1" checks on probability rows.
@@ -454,10 +454,7 @@ impl Env for FiniteMdp {
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        if self.done {
-            return Err(stepped_after_done(&self.name));
-        }
-        action.validate(&self.action_space())?;
+        begin_step(&self.name, self.done, action, &self.action_space(), obs, 1)?;
         let a = match action {
             Action::Discrete(a) => *a,
             Action::Continuous(_) => unreachable!("validated as discrete"),

@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use crate::env::{stepped_after_done, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 use super::{FiniteMdp, FiniteMdpSpec};
@@ -364,10 +364,7 @@ impl Env for GridMaze {
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        if self.done {
-            return Err(stepped_after_done(&self.name));
-        }
-        action.validate(&self.action_space())?;
+        begin_step(&self.name, self.done, action, &self.action_space(), obs, 1)?;
         let Action::Discrete(a) = *action else {
             unreachable!("validated as discrete")
         };
