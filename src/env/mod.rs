@@ -24,6 +24,7 @@ mod vec_env;
 pub mod wrappers;
 
 pub use checker::check_env;
+pub(crate) use snapshot::snapshot_via_state;
 pub use snapshot::{cannot_snapshot, EnvSnapshot, WrapperSnapshot};
 pub use vec_env::{VecEnv, VecStep};
 pub use wrappers::{NanGuard, RecordEpisodeStatistics, RewardShift, TimeLimit};

@@ -149,3 +149,34 @@ pub fn cannot_snapshot(id: &str) -> Error {
          without contacts, the tabular envs and every wrapper can)",
     )
 }
+
+/// [`Env::snapshot`](super::Env::snapshot) and [`Env::restore`](super::Env::restore) for an env
+/// whose `state`/`set_state` hold its physical state exactly and whose only other state is an RNG
+/// stream `rng` and a done flag `done` (the classic envs and the robots without contacts). Used
+/// inside the env's `impl Env` block.
+macro_rules! snapshot_via_state {
+    () => {
+        /// The state (as [`Env::state`] reports it), the RNG stream and the done flag.
+        fn snapshot(&self) -> $crate::error::Result<$crate::env::EnvSnapshot> {
+            let rng = Some(self.rng.clone());
+            let state = self.state();
+            Ok($crate::env::EnvSnapshot::base(
+                self.id(),
+                state,
+                rng,
+                self.done,
+                0,
+            ))
+        }
+
+        /// Checks the snapshot's id, RNG and state (through `set_state`) before changing anything.
+        fn restore(&mut self, snapshot: &$crate::env::EnvSnapshot) -> $crate::error::Result<()> {
+            snapshot.check_base(self.id())?;
+            let rng = snapshot.rng_of()?;
+            self.set_state(&snapshot.state)?;
+            (self.rng, self.done) = (rng, snapshot.done);
+            Ok(())
+        }
+    };
+}
+pub(crate) use snapshot_via_state;

@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -239,15 +239,5 @@ impl Env for Acrobot {
         Some(Self::MAX_EPISODE_STEPS)
     }
 
-    /// The float64 state, the RNG stream and the done flag.
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        let state = self.state.to_vec();
-        let rng = Some(self.rng.clone());
-        Ok(EnvSnapshot::base(self.id(), state, rng, self.done, 0))
-    }
-
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        (self.state, self.rng, self.done) = super::snapshot_parts(snapshot, self.id(), LAYOUT)?;
-        Ok(())
-    }
+    snapshot_via_state!();
 }

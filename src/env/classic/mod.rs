@@ -24,23 +24,7 @@ pub use acrobot::Acrobot;
 pub use cartpole::CartPole;
 pub use pendulum::Pendulum;
 
-use rand_xoshiro::Xoshiro256PlusPlus;
-
 use crate::env::checked_state;
-use crate::env::EnvSnapshot;
-use crate::error::Result;
-
-/// The state, RNG stream and done flag of a snapshot of the base env `id`, all checked before
-/// the env changes (so that a refused `restore` leaves it as it was).
-pub(crate) fn snapshot_parts<const N: usize>(
-    snapshot: &EnvSnapshot,
-    id: &str,
-    layout: &str,
-) -> Result<([f64; N], Xoshiro256PlusPlus, bool)> {
-    snapshot.check_base(id)?;
-    let state = checked_state(&snapshot.state, layout)?;
-    Ok((state, snapshot.rng_of()?, snapshot.done))
-}
 
 /// Writes `values` rounded to f32 (gymnasium's `np.array(..., dtype=float32)`) into `obs`.
 ///

@@ -7,7 +7,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{Robot, Shape2d, View};
 use crate::env::classic::Acrobot;
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// Acrobot-v1's task on rapier, with Acrobot-v1's parameters: two links of 1 kg and 1 m, centres
@@ -149,16 +149,7 @@ impl Env for RapierAcrobot {
         obs.copy_from_slice(&[t1.cos(), t1.sin(), t2.cos(), t2.sin(), d1, d2]);
     }
 
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        Ok(super::snapshot_of(self, &self.rng, self.done))
-    }
-
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        let (rng, done) = super::snapshot_rng(snapshot, self.id())?;
-        self.set_state(&snapshot.state)?;
-        (self.rng, self.done) = (rng, done);
-        Ok(())
-    }
+    snapshot_via_state!();
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(Acrobot::MAX_EPISODE_STEPS)

@@ -7,7 +7,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::CartPole;
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// CartPole-v1's task on a rapier multibody: a cart (1 kg) slides on a frictionless prismatic
@@ -180,16 +180,7 @@ impl Env for RapierCartPole {
         obs.copy_from_slice(&self.state_array());
     }
 
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        Ok(super::snapshot_of(self, &self.rng, self.done))
-    }
-
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        let (rng, done) = super::snapshot_rng(snapshot, self.id())?;
-        self.set_state(&snapshot.state)?;
-        (self.rng, self.done) = (rng, done);
-        Ok(())
-    }
+    snapshot_via_state!();
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(CartPole::MAX_EPISODE_STEPS)

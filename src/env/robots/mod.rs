@@ -35,7 +35,7 @@ pub use reacher::RapierReacher;
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{Action, Env, EnvSnapshot, Space};
+use crate::env::{Action, Env, Space};
 use crate::error::{Error, Result};
 
 /// One piece of a robot's picture, in world coordinates (metres).
@@ -131,19 +131,6 @@ fn continuous_action(action: &Action, space: &Space) -> [f64; 4] {
         }
     }
     out
-}
-
-/// A robot's snapshot: its state as [`Env::state`] reports it (joint coordinates and velocities,
-/// which `Sim::set_qv` writes back exactly), its RNG stream and its done flag.
-fn snapshot_of(env: &dyn Env, rng: &Xoshiro256PlusPlus, done: bool) -> EnvSnapshot {
-    EnvSnapshot::base(env.id(), env.state(), Some(rng.clone()), done, 0)
-}
-
-/// The RNG stream and done flag of a snapshot of robot `id`, checked before the robot changes
-/// (its state is then written by `set_state`, which checks it first).
-fn snapshot_rng(snapshot: &EnvSnapshot, id: &str) -> Result<(Xoshiro256PlusPlus, bool)> {
-    snapshot.check_base(id)?;
-    Ok((snapshot.rng_of()?, snapshot.done))
 }
 
 /// Reseeds a robot's RNG stream when `reset` is given a seed (and keeps the stream otherwise).

@@ -9,7 +9,7 @@ use rapier2d_f64::prelude::*;
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::Pendulum;
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// Pendulum-v1's task on rapier: a uniform rod (1 kg, 1 m, inertia m l²/12 about its centre)
@@ -148,16 +148,7 @@ impl Env for RapierPendulum {
         obs.copy_from_slice(&[th.cos(), th.sin(), thdot]);
     }
 
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        Ok(super::snapshot_of(self, &self.rng, self.done))
-    }
-
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        let (rng, done) = super::snapshot_rng(snapshot, self.id())?;
-        self.set_state(&snapshot.state)?;
-        (self.rng, self.done) = (rng, done);
-        Ok(())
-    }
+    snapshot_via_state!();
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(Pendulum::MAX_EPISODE_STEPS)

@@ -8,7 +8,7 @@ use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// MuJoCo's Reacher task on rapier: a two-link arm lying on a table (no gravity), shoulder at
@@ -203,16 +203,7 @@ impl Env for RapierReacher {
         ]);
     }
 
-    fn snapshot(&self) -> Result<EnvSnapshot> {
-        Ok(super::snapshot_of(self, &self.rng, self.done))
-    }
-
-    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
-        let (rng, done) = super::snapshot_rng(snapshot, self.id())?;
-        self.set_state(&snapshot.state)?;
-        (self.rng, self.done) = (rng, done);
-        Ok(())
-    }
+    snapshot_via_state!();
 
     fn max_episode_steps(&self) -> Option<usize> {
         Some(Self::MAX_EPISODE_STEPS)
