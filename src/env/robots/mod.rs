@@ -17,6 +17,13 @@
 //! after any history. Actions are user forces and torques for exactly one step: rapier keeps
 //! user forces until they are reset, so the robots reset them after every step.
 //!
+//! Snapshots ([`crate::env::EnvSnapshot`]) follow from that exactness: a robot's state, RNG stream
+//! and done flag decide its future, so the cart-pole, pendulum, acrobot and reacher restore
+//! bitwise. The hopper refuses: once its foot touches the ground, rapier's contact solver carries
+//! state from step to step (contact pairs, warm-started impulses) that the joint coordinates do
+//! not hold — a hopper rebuilt from its state in contact leaves the original trajectory at the
+//! first step, one rebuilt in flight does not.
+//!
 //! Each robot also reports its links as plain geometry ([`Robot::shapes`]), which
 //! [`crate::render`] draws as a frame or a GIF.
 
