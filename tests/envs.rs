@@ -426,3 +426,40 @@ fn a_restored_vec_env_continues_bitwise() {
     assert!(venv.restore(&mixed).is_err());
     assert_eq!(venv.snapshot().unwrap(), before);
 }
+
+/// A wrapper that keeps state (a step count that it adds to the reward) but forgets to put it in
+/// its snapshot.
+struct Forgetful {
+    inner: Box<dyn Env>,
+    steps: usize,
+}
+
+impl Wrapper for Forgetful {
+    type Inner = Box<dyn Env>;
+    fn inner(&self) -> &Box<dyn Env> {
+        &self.inner
+    }
+    fn inner_mut(&mut self) -> &mut Box<dyn Env> {
+        &mut self.inner
+    }
+    fn step_into(this: &mut Self, action: &Action, obs: &mut [f64]) -> rlbook::Result<StepOutcome> {
+        let mut out = this.inner.step_into(action, obs)?;
+        this.steps += 1;
+        out.reward += this.steps as f64;
+        Ok(out)
+    }
+}
+
+#[test]
+fn the_checker_catches_a_snapshot_that_forgets_state() {
+    let mut env = Forgetful {
+        inner: make("cartpole").unwrap(),
+        steps: 0,
+    };
+    let err = check_env(&mut env, 200).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        "CartPole-v1: env check failed: stepping after restore(snapshot()) differs from the first \
+         time"
+    );
+}

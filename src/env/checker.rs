@@ -51,7 +51,10 @@ fn invalid_actions(space: &Space) -> Vec<Action> {
 /// - keeps every observation inside its observation space and every reward finite during
 ///   `steps` random steps;
 /// - rejects out-of-space actions (wrong index, wrong kind, wrong length, NaN) with an error;
-/// - rejects a step after the episode ended with an error.
+/// - rejects a step after the episode ended with an error;
+/// - if it can be snapshot ([`Env::snapshot`]), continues bitwise after a restore: the same 50
+///   random steps (resets included) from a snapshot give the same observations, rewards and flags
+///   twice. An env that refuses snapshots passes this check.
 pub fn check_env(env: &mut dyn Env, steps: usize) -> Result<()> {
     let obs_space = env.observation_space();
     let act_space = env.action_space();
@@ -112,6 +115,35 @@ pub fn check_env(env: &mut dyn Env, steps: usize) -> Result<()> {
         return Err(violation(
             env,
             format!("no episode ended within {steps} steps"),
+        ));
+    }
+    check_restore(env, &act_space)
+}
+
+/// Plays 50 random steps from a snapshot twice and compares the bits.
+fn check_restore(env: &mut dyn Env, act_space: &Space) -> Result<()> {
+    let Ok(snapshot) = env.snapshot() else {
+        return Ok(());
+    };
+    let play = |env: &mut dyn Env| -> Result<Vec<u64>> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let mut bits = Vec::new();
+        for _ in 0..50 {
+            let s = env.step(&random_action(act_space, &mut rng))?;
+            bits.extend(s.obs.iter().chain([&s.reward]).map(|x| x.to_bits()));
+            bits.extend([s.terminated as u64, s.truncated as u64]);
+            if s.terminated || s.truncated {
+                bits.extend(env.reset(None).iter().map(|x| x.to_bits()));
+            }
+        }
+        Ok(bits)
+    };
+    let first = play(env)?;
+    env.restore(&snapshot)?;
+    if play(env)? != first {
+        return Err(violation(
+            env,
+            "stepping after restore(snapshot()) differs from the first time".into(),
         ));
     }
     Ok(())
