@@ -58,7 +58,7 @@ fn train_reinforce_writes_metrics_and_summary() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(
         lines[0],
-        "iteration,env_steps,mean_return,mean_length,grad_norm,entropy,loss,value_mse,kl,surrogate_gain,backtracks,cg_residual,wall_s"
+        "iteration,env_steps,mean_return,mean_length,grad_norm,entropy,loss,value_mse,kl,surrogate_gain,backtracks,cg_residual,cg_iterations,accepted,wall_s"
     );
     assert_eq!(lines.len(), 5, "one row per iteration");
     let summary: serde_json::Value =

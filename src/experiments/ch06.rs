@@ -592,7 +592,7 @@ pub struct IterVamlRunConfig {
 }
 
 /// One IterVAML iteration of a [`IterVamlRunConfig`] run, as `metrics.csv` records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct IterVamlLog {
     /// `k`, from 0.
     pub iteration: usize,
@@ -604,27 +604,6 @@ pub struct IterVamlLog {
     pub value_error: f64,
     /// The true return of the policy greedy in `Q_{k+1}`.
     pub greedy_return: f64,
-}
-
-impl crate::runlog::MetricsRow for IterVamlLog {
-    fn header() -> &'static [&'static str] {
-        &[
-            "iteration",
-            "loss",
-            "mle_loss",
-            "value_error",
-            "greedy_return",
-        ]
-    }
-    fn values(&self) -> Vec<f64> {
-        vec![
-            self.iteration as f64,
-            self.loss,
-            self.mle_loss,
-            self.value_error,
-            self.greedy_return,
-        ]
-    }
 }
 
 /// Runs IterVAML on the chain as `config` says and logs every iteration.

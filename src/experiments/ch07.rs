@@ -450,7 +450,7 @@ pub struct PamlRunConfig {
 }
 
 /// One outer iteration of a [`PamlRunConfig`] run, as `metrics.csv` records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct PamlLog {
     /// `t`, from 1 (row `t` is after the `t`-th model fit and policy step).
     pub iteration: usize,
@@ -460,20 +460,6 @@ pub struct PamlLog {
     pub mle_return: f64,
     /// PAML's loss after this iteration's refit.
     pub paml_loss: f64,
-}
-
-impl crate::runlog::MetricsRow for PamlLog {
-    fn header() -> &'static [&'static str] {
-        &["iteration", "paml_return", "mle_return", "paml_loss"]
-    }
-    fn values(&self) -> Vec<f64> {
-        vec![
-            self.iteration as f64,
-            self.paml_return,
-            self.mle_return,
-            self.paml_loss,
-        ]
-    }
 }
 
 /// Runs the closed loop on the chain as `config` says, PAML and MLE from the same initial policy,

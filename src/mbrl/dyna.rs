@@ -330,6 +330,7 @@ pub struct EpisodeLog {
     /// Real steps taken so far, all episodes.
     pub env_steps: usize,
     /// The episode's (undiscounted) return.
+    #[serde(rename = "return")]
     pub episode_return: f64,
     /// The episode's length in steps.
     pub length: usize,

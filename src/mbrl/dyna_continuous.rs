@@ -136,6 +136,7 @@ pub struct ContinuousDynaLog {
     /// Iteration index, from 0.
     pub iteration: usize,
     /// Real env steps taken so far, this iteration's included.
+    #[serde(rename = "env_steps")]
     pub real_steps: usize,
     /// Mean return of this iteration's real episodes (played by the policy before it planned
     /// on them).

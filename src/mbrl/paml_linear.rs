@@ -904,21 +904,12 @@ pub struct ClosedLoopRun {
 
 /// One round of a [`ClosedLoopRun`] as a metrics row: the round (0 = before any) and the exact
 /// true return of the policy after it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RoundLog {
     /// The round.
     pub round: usize,
     /// `J(K)` after it.
     pub true_return: f64,
-}
-
-impl crate::runlog::MetricsRow for RoundLog {
-    fn header() -> &'static [&'static str] {
-        &["round", "true_return"]
-    }
-    fn values(&self) -> Vec<f64> {
-        vec![self.round as f64, self.true_return]
-    }
 }
 
 impl ClosedLoopRun {
