@@ -8,7 +8,7 @@
 //! | environments (gymnasium-exact classic control, finite MDPs) | [`mod@env`], [`exact`] |
 //! | policies, rollouts | [`policy`], [`rollout`] |
 //! | Lecture 1 — policy gradient: REINFORCE | [`pg::reinforce`] |
-//! | Lecture 1 — baselines and reward-to-go (variance reduction) | [`pg::estimators`] |
+//! | Lecture 1 — baselines and reward-to-go (variance reduction), the exact gradient they estimate | [`pg::estimators`], [`pg::exact_gradient`] |
 //! | Lecture 1 — natural policy gradient, TRPO | [`pg::npg`], [`pg::trpo`] |
 //! | Lecture 1 — GAE, PPO | [`pg::gae`], [`pg::ppo`] |
 //! | Lecture 2 — model-based RL: Dyna-Q, Dyna-Q+ (models from counts, planning) | [`mbrl::dyna`] |

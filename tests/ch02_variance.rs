@@ -19,10 +19,11 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::tabular::{short_corridor, short_corridor_value, Featurized};
-use rlbook::exact::{expected_return, policy_gradient_exact};
+use rlbook::exact::expected_return;
 use rlbook::experiments::ch02::*;
 use rlbook::nn::Activation;
 use rlbook::pg::estimators::Estimator;
+use rlbook::pg::exact_gradient::policy_gradient_exact;
 use rlbook::policy::MlpPolicy;
 
 fn stats_of(stats: &[EstimatorStats], e: Estimator) -> &EstimatorStats {
