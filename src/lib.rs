@@ -5,7 +5,7 @@
 //! | lecture section | module |
 //! |---|---|
 //! | numerics the algorithms share | [`nn`], [`dist`], [`optim`], [`linalg`], [`stats`] |
-//! | environments (gymnasium-exact classic control, finite MDPs) | [`mod@env`], [`exact`] |
+//! | environments (gymnasium-exact classic control, finite MDPs), replaying gymnasium's recordings | [`mod@env`], [`exact`], [`oracle`] |
 //! | policies, rollouts | [`policy`], [`rollout`] |
 //! | Lecture 1 — policy gradient: REINFORCE | [`pg::reinforce`] |
 //! | Lecture 1 — baselines and reward-to-go (variance reduction), the exact gradient they estimate | [`pg::estimators`], [`pg::exact_gradient`] |
@@ -34,11 +34,11 @@ pub mod linalg;
 pub mod mbrl;
 pub mod nn;
 pub mod optim;
+pub mod oracle;
 pub mod pg;
 pub mod plot;
 pub mod policy;
 pub mod render;
-pub mod replay;
 pub mod rollout;
 pub mod runlog;
 pub mod stats;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use rlbook::env::classic::{Acrobot, CartPole, Pendulum};
 use rlbook::env::make;
 use rlbook::env::{Action, Env};
-use rlbook::replay::{parse_actions, replay};
+use rlbook::oracle::{parse_actions, replay};
 use serde_json::Value;
 
 const TOL: f64 = 1e-9;

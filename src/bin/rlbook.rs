@@ -980,8 +980,8 @@ fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
         }
         _ => text,
     };
-    let acts = rlbook::replay::parse_actions(&array, &env.action_space())?;
-    let rows = rlbook::replay::replay(env_name, &initial, &acts)?;
+    let acts = rlbook::oracle::parse_actions(&array, &env.action_space())?;
+    let rows = rlbook::oracle::replay(env_name, &initial, &acts)?;
     let mut out = String::new();
     for row in rows {
         out.push_str(&serde_json::to_string(&row).map_err(|e| Error::json("row", e))?);

@@ -1,5 +1,5 @@
-//! Replaying recorded action sequences: the oracle protocol that checks the classic envs
-//! against gymnasium.
+//! The gymnasium oracle: replaying recorded action sequences from a given state, the protocol
+//! that checks the classic envs against gymnasium's own trajectories (not a replay buffer).
 //!
 //! The protocol (the one the gymnasium recordings in `tests/data/oracle` follow):
 //!
