@@ -7,7 +7,10 @@
 use std::fmt::Display;
 
 /// Everything that can go wrong in rlbook, as one typed error.
+///
+/// Non-exhaustive: new kinds of failure may be added, so a `match` outside rlbook needs a `_` arm.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A configuration value, argument or input field outside what is allowed.
     #[error("{field} = {value}: {allowed}")]
@@ -43,13 +46,18 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// A JSON document did not parse or did not match its schema.
-    #[error("{what}: {message}")]
+    /// A JSON document did not parse or did not match its schema, e.g.
+    /// `mdp.json: transitions[2]: invalid type: string "x", expected a sequence at line 9 column 7`.
+    #[error("{what}: {}{source}", at_path(.path))]
     Json {
         /// The file or argument that held the JSON.
         what: String,
-        /// serde_json's description, with line and column.
-        message: String,
+        /// Where in the document the error is, e.g. `transitions[2][1]` (empty when the document
+        /// as a whole is at fault, e.g. a syntax error outside any field).
+        path: String,
+        /// serde_json's error: why, with line and column when parsing text.
+        #[source]
+        source: serde_json::Error,
     },
     /// A plot could not be drawn.
     #[error("plot {path}: {message}")]
@@ -87,11 +95,30 @@ impl Error {
     }
 
     /// An [`Error::Json`] naming what held the JSON.
-    pub fn json(what: impl Into<String>, err: impl Display) -> Self {
+    pub fn json(what: impl Into<String>, source: serde_json::Error) -> Self {
+        Error::json_at(what, "", source)
+    }
+
+    /// An [`Error::Json`] naming what held the JSON and the path to the field at fault in it.
+    pub fn json_at(
+        what: impl Into<String>,
+        path: impl Into<String>,
+        source: serde_json::Error,
+    ) -> Self {
         Error::Json {
             what: what.into(),
-            message: err.to_string(),
+            path: path.into(),
+            source,
         }
+    }
+}
+
+/// `"path: "`, or nothing for the document as a whole.
+fn at_path(path: &str) -> String {
+    if path.is_empty() {
+        String::new()
+    } else {
+        format!("{path}: ")
     }
 }
 

@@ -456,7 +456,6 @@ pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
     for case in 0..cases {
         let n = rng.random_range(3..=12);
         let na = rng.random_range(1..=3);
-        let mdp = crate::env::tabular::FiniteMdp::random(n, na, 0.9, 3000 + case as u64);
         let k = if case % 2 == 0 {
             n
         } else {
@@ -467,6 +466,7 @@ pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
         let b = rng.random_range(0.5..3.0);
         let per_pair = rng.random_range(1..=6);
         let outcome = (|| -> crate::Result<(f64, f64, f64, String)> {
+            let mdp = crate::env::tabular::FiniteMdp::random(n, na, 0.9, 3000 + case as u64)?;
             let class = BlockClass::contiguous(n, k)?;
             let data = TransitionCounts::sample(&mdp, per_pair, &mut rng.clone());
             let model = if case % 3 == 0 {
@@ -566,7 +566,7 @@ pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
             .collect();
         let z = DMatrix::from_fn(n, na, |_, _| rng.random_range(-1.5..1.5));
         let outcome = (|| -> crate::Result<(f64, f64, String)> {
-            let mdp = crate::env::tabular::FiniteMdp::random(n, na, gamma, 4000 + case as u64);
+            let mdp = crate::env::tabular::FiniteMdp::random(n, na, gamma, 4000 + case as u64)?;
             let class = BlockClass::contiguous(n, k)?;
             let model = SoftmaxBlockModel::from_logits(&class, na, logits.clone())?;
             let model_mdp = model.to_mdp(&mdp)?;

@@ -80,7 +80,7 @@ fn the_mazes_are_sutton_and_bartos() {
 #[test]
 fn the_mle_model_is_the_table_of_empirical_frequencies() {
     // Real transitions from a random stochastic MDP, counted here independently of the model.
-    let mut mdp = FiniteMdp::random(4, 2, 0.9, 3);
+    let mut mdp = FiniteMdp::random(4, 2, 0.9, 3).unwrap();
     let mut model = MleModel::new(4, 2);
     let mut counts = vec![[[0usize; 4]; 2]; 4];
     let mut rng = seeded(5);

@@ -40,7 +40,7 @@ fn true_tabular(mdp: &FiniteMdp) -> SoftmaxBlockModel {
 
 #[test]
 fn loss_is_zero_at_the_true_model_and_positive_when_perturbed() {
-    for (mdp, seed) in [(chain(), 1), (FiniteMdp::random(6, 3, 0.9, 7), 2)] {
+    for (mdp, seed) in [(chain(), 1), (FiniteMdp::random(6, 3, 0.9, 7).unwrap(), 2)] {
         let pi = random_policy(mdp.n_states(), mdp.n_actions(), seed);
         let target = logit_gradient(&mdp, &pi).unwrap();
         let exact = true_tabular(&mdp);
@@ -68,7 +68,7 @@ fn analytic_gradient_matches_central_differences() {
         (chain(), chain_classes()[1].1.clone(), 3),
         (chain(), chain_classes()[0].1.clone(), 4),
         (
-            FiniteMdp::random(7, 3, 0.8, 11),
+            FiniteMdp::random(7, 3, 0.8, 11).unwrap(),
             BlockClass::contiguous(7, 3).unwrap(),
             5,
         ),

@@ -20,7 +20,7 @@ fn every_registered_env_passes_the_checker() {
 
 #[test]
 fn finite_mdps_pass_the_checker() {
-    let mdp = FiniteMdp::random(5, 3, 0.9, 4);
+    let mdp = FiniteMdp::random(5, 3, 0.9, 4).unwrap();
     let mut env = TimeLimit::new(mdp, 50).unwrap();
     check_env(&mut env, 500).unwrap();
     let chain = FiniteMdp::from_json_file("tests/data/mdp/chain5.json").unwrap();

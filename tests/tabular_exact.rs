@@ -25,9 +25,9 @@ fn mdps() -> Vec<FiniteMdp> {
         load("two_state.json"),
         load("chain5.json"),
         load("schema_example.json"),
-        FiniteMdp::random(6, 3, 0.9, 1),
-        FiniteMdp::random(10, 4, 0.99, 2),
-        FiniteMdp::random(3, 2, 0.0, 3),
+        FiniteMdp::random(6, 3, 0.9, 1).unwrap(),
+        FiniteMdp::random(10, 4, 0.99, 2).unwrap(),
+        FiniteMdp::random(3, 2, 0.0, 3).unwrap(),
     ]
 }
 
@@ -80,9 +80,9 @@ fn json_round_trip_preserves_the_mdp() {
 
 #[test]
 fn random_mdp_is_deterministic_in_its_seed() {
-    let a = FiniteMdp::random(5, 3, 0.9, 42).to_spec();
-    let b = FiniteMdp::random(5, 3, 0.9, 42).to_spec();
-    let c = FiniteMdp::random(5, 3, 0.9, 43).to_spec();
+    let a = FiniteMdp::random(5, 3, 0.9, 42).unwrap().to_spec();
+    let b = FiniteMdp::random(5, 3, 0.9, 42).unwrap().to_spec();
+    let c = FiniteMdp::random(5, 3, 0.9, 43).unwrap().to_spec();
     assert_eq!(a, b);
     assert_ne!(a.transitions, c.transitions);
 }
@@ -311,7 +311,7 @@ fn monte_carlo_return_matches_policy_evaluation() {
     assert!((expected_return(&chain, &pi).unwrap() - v[0]).abs() < 1e-12);
 
     // Continuing random MDP from a chosen start state, truncated where γ^H is negligible.
-    let mdp = FiniteMdp::random(6, 3, 0.9, 17);
+    let mdp = FiniteMdp::random(6, 3, 0.9, 17).unwrap();
     let pi = random_policy(&mdp, 6);
     let v = policy_evaluation(&mdp, &pi).unwrap();
     let horizon = 250;
@@ -350,7 +350,7 @@ fn monte_carlo_return_matches_policy_evaluation() {
 
 #[test]
 fn initial_distribution_is_sampled_faithfully() {
-    let mut mdp = FiniteMdp::random(4, 2, 0.9, 5);
+    let mut mdp = FiniteMdp::random(4, 2, 0.9, 5).unwrap();
     let n = 40_000;
     let mut counts = [0usize; 4];
     mdp.reset(Some(1));
@@ -382,7 +382,7 @@ fn trajectory(env: &mut impl Env, seed: u64, actions: &[usize]) -> Vec<(f64, f64
 #[test]
 fn env_same_seed_same_trajectory() {
     let actions: Vec<usize> = (0..300).map(|i| (i * 7 + i / 3) % 3).collect();
-    let mut a = FiniteMdp::random(8, 3, 0.9, 3);
+    let mut a = FiniteMdp::random(8, 3, 0.9, 3).unwrap();
     let mut b = a.clone();
     let ta = trajectory(&mut a, 123, &actions);
     let tb = trajectory(&mut b, 123, &actions);
@@ -642,4 +642,56 @@ fn checked_constructor_reports_shapes() {
     bad.rewards[0][0] = f64::INFINITY;
     let e = FiniteMdp::new(bad).unwrap_err().to_string();
     assert!(e.contains("rewards[0][0]"), "{e}");
+}
+
+#[test]
+fn file_errors_carry_the_field_path_and_serdes_error() {
+    let e = FiniteMdp::from_json_str(&VALID.replace("[[0.5, 0.5], [0.0, 1.0]]", "[[0.5, 0.5], 7]"))
+        .unwrap_err();
+    match &e {
+        Error::Json { what, path, .. } => {
+            assert_eq!(what, "mdp");
+            assert_eq!(path, "transitions[0][1]");
+        }
+        other => panic!("{other}"),
+    }
+    assert_eq!(
+        e.to_string(),
+        "mdp: transitions[0][1]: invalid type: integer `7`, expected a sequence at line 8 column 18"
+    );
+    let source = std::error::Error::source(&e).expect("serde_json's error is kept");
+    let json = source
+        .downcast_ref::<serde_json::Error>()
+        .expect("a serde_json::Error");
+    assert!(json.is_data() && json.line() == 8, "{json}");
+
+    let e = FiniteMdp::from_json_str(&VALID.replace("\"rewards\"", "\"rewardz\""))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("mdp: rewardz: unknown field `rewardz`, expected one of `name`, "),
+        "{e}"
+    );
+    let e = FiniteMdp::from_json_str(&format!("{VALID} {{}}"))
+        .unwrap_err()
+        .to_string();
+    assert!(e == "mdp: trailing characters at line 13 column 3", "{e}");
+    // An absent or null list of terminal states is an empty one.
+    for text in [
+        VALID.replace("\"terminal\": [1]", "\"terminal\": null"),
+        VALID.replace(",\n  \"terminal\": [1]", ""),
+    ] {
+        let mdp = FiniteMdp::from_json_str(&text).unwrap();
+        assert!(mdp.terminal_states().is_empty());
+    }
+}
+
+#[test]
+fn random_mdps_refuse_bad_arguments() {
+    let e = FiniteMdp::random(0, 2, 0.9, 1).unwrap_err().to_string();
+    assert_eq!(e, "n_states = 0: must be at least 1");
+    let e = FiniteMdp::random(3, 0, 0.9, 1).unwrap_err().to_string();
+    assert_eq!(e, "n_actions = 0: must be at least 1");
+    let e = FiniteMdp::random(3, 2, 1.5, 1).unwrap_err().to_string();
+    assert_eq!(e, "gamma = 1.5: must be in [0, 1]");
 }

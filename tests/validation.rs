@@ -283,7 +283,7 @@ fn mdp_json_cases() -> Vec<(&'static str, String, &'static str)> {
         (
             "mdp: string for a number",
             valid.replace("0.9", "\"high\""),
-            "gamma = \"high\": must be a number",
+            "mdp: gamma: invalid type: string \"high\", expected f64 at line 1 column",
         ),
     ]
 }

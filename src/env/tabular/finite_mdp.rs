@@ -4,7 +4,6 @@
 use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use serde_json::Value;
 
 use crate::env::{stepped_after_done, Action, Env, Space, StepOutcome};
 use crate::error::{Error, Result};
@@ -12,29 +11,18 @@ use crate::error::{Error, Result};
 /// Tolerance for "sums to 1" checks on probability rows.
 const SUM_TOL: f64 = 1e-9;
 
-/// The top-level fields of the JSON schema, in the order they are documented.
-const FIELDS: [&str; 9] = [
-    "name",
-    "description",
-    "n_states",
-    "n_actions",
-    "gamma",
-    "initial",
-    "transitions",
-    "rewards",
-    "terminal",
-];
-
 /// The raw tables of a finite MDP, before validation.
 ///
 /// [`FiniteMdp::new`] checks a spec and turns it into a [`FiniteMdp`]; [`FiniteMdp::to_spec`]
-/// goes back. Field meanings are those of the JSON schema documented on [`FiniteMdp`].
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// goes back. It is also the JSON file format documented on [`FiniteMdp`]: serde reads a file
+/// into a spec (unknown fields refused), then [`FiniteMdp::new`] checks shapes and probabilities.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FiniteMdpSpec {
     /// Name, used as the env id.
     pub name: String,
     /// Free-text description (optional, ignored by the dynamics).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// Number of states `N ≥ 1`.
     pub n_states: usize,
@@ -48,8 +36,16 @@ pub struct FiniteMdpSpec {
     pub transitions: Vec<Vec<Vec<f64>>>,
     /// `rewards[s][a] = R(s, a)`, the expected reward of taking `a` in `s`: `N × A`.
     pub rewards: Vec<Vec<f64>>,
-    /// Terminal (absorbing) state indices; may be empty.
+    /// Terminal (absorbing) state indices; may be empty (or, in a file, absent or `null`).
+    #[serde(default, deserialize_with = "null_as_empty")]
     pub terminal: Vec<usize>,
+}
+
+/// An absent or `null` list of terminal states is an empty one.
+fn null_as_empty<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Vec<usize>, D::Error> {
+    Ok(<Option<Vec<usize>> as serde::Deserialize>::deserialize(d)?.unwrap_or_default())
 }
 
 /// A finite MDP with explicit dynamics `P(s'|s,a)`, expected rewards `R(s,a)`, an initial
@@ -96,9 +92,12 @@ pub struct FiniteMdpSpec {
 ///
 /// (The `//` comments are for this page only: JSON has none.) Unknown fields are rejected, so a
 /// misspelt field is reported instead of silently ignored. Probabilities must be finite and in
-/// `[0, 1]`; "sums to 1" means within `1e-9`. Malformed or truncated text gives an
-/// [`Error::Json`] with serde's line and column (and the field being read); a document that parses
-/// but breaks the schema gives an [`Error::Invalid`] naming the field, e.g.
+/// `[0, 1]`; "sums to 1" means within `1e-9`. Malformed or truncated text, a missing or unknown
+/// field, or a value of the wrong type gives an [`Error::Json`] with the path to the field and
+/// serde's line and column, e.g.
+/// `mdp: transitions[0][1]: invalid type: integer `7`, expected a sequence at line 9 column 21`;
+/// a document of the right types that breaks the rules above gives an [`Error::Invalid`] naming
+/// the field, e.g.
 /// `transitions[2][1] = [0.5, 0.4]: each row must sum to 1 within 1e-9 (this one sums to 0.9)`.
 /// Examples live in `tests/data/mdp/`.
 #[derive(Debug, Clone)]
@@ -243,14 +242,15 @@ impl FiniteMdp {
 
     /// Parses and validates an MDP from JSON text in the schema documented on [`FiniteMdp`].
     ///
-    /// Text that is not JSON gives `Error::Json { what: "mdp", .. }`; a schema violation gives an
-    /// [`Error::Invalid`] naming the field.
+    /// Text that is not JSON, or not of the schema's fields and types, gives
+    /// `Error::Json { what: "mdp", .. }` with the path to the field; a table that breaks the rules
+    /// (shapes, probabilities) gives an [`Error::Invalid`] naming the field.
     pub fn from_json_str(text: &str) -> Result<Self> {
         Self::parse(text, "mdp")
     }
 
-    /// Reads `path` and parses it as [`from_json_str`](Self::from_json_str) does; JSON syntax
-    /// errors name the path, a missing or unreadable file gives [`Error::Io`].
+    /// Reads `path` and parses it as [`from_json_str`](Self::from_json_str) does; JSON errors name
+    /// the file, a missing or unreadable file gives [`Error::Io`].
     pub fn from_json_file(path: impl AsRef<std::path::Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -258,13 +258,17 @@ impl FiniteMdp {
     }
 
     fn parse(text: &str, what: &str) -> Result<Self> {
-        let value: Value = serde_json::from_str(text).map_err(|e| {
-            let hint = field_at(text, e.line(), e.column())
-                .map(|f| format!(" (while reading field `{f}`)"))
-                .unwrap_or_default();
-            Error::json(what, format!("{e}{hint}"))
+        let mut de = serde_json::Deserializer::from_str(text);
+        let spec: FiniteMdpSpec = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            // The path of an error outside any field is ".".
+            let path = match e.path().to_string() {
+                p if p == "." => String::new(),
+                p => p,
+            };
+            Error::json_at(what, path, e.into_inner())
         })?;
-        Self::new(spec_from_value(&value)?)
+        de.end().map_err(|e| Error::json(what, e))?;
+        Self::new(spec)
     }
 
     /// The tables as a [`FiniteMdpSpec`] (terminal rows already replaced by self-loops).
@@ -298,12 +302,9 @@ impl FiniteMdp {
 
     /// A random MDP for tests and experiments: every row `P(·|s,a)` and the initial distribution
     /// are drawn from a flat Dirichlet (normalized exponentials), rewards uniformly from
-    /// `[-1, 1)`; no terminal states. The same arguments give the same MDP.
-    ///
-    /// # Panics
-    ///
-    /// If `n_states` or `n_actions` is 0 or `gamma` is not in `[0, 1]`.
-    pub fn random(n_states: usize, n_actions: usize, gamma: f64, seed: u64) -> Self {
+    /// `[-1, 1)`; no terminal states. The same arguments give the same MDP. Errors as
+    /// [`new`](Self::new) does if `n_states` or `n_actions` is 0 or `gamma` is not in `[0, 1]`.
+    pub fn random(n_states: usize, n_actions: usize, gamma: f64, seed: u64) -> Result<Self> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut dirichlet = |k: usize| -> Vec<f64> {
             // -ln(1 - u) with u in [0, 1) is Exp(1) and finite.
@@ -335,10 +336,7 @@ impl FiniteMdp {
             rewards,
             terminal: Vec::new(),
         };
-        match FiniteMdp::new(spec) {
-            Ok(mdp) => mdp,
-            Err(e) => panic!("FiniteMdp::random: {e}"),
-        }
+        FiniteMdp::new(spec)
     }
 
     /// The same MDP with discount `gamma` (checked to lie in `[0, 1]`).
@@ -576,134 +574,4 @@ fn short_list(v: &[f64]) -> String {
         parts.push(format!("… ({} entries)", v.len()));
     }
     format!("[{}]", parts.join(", "))
-}
-
-/// The top-level schema field whose value contains the 1-based `line`/`column` position of a
-/// syntax error, found as the last `"field"` key before that position.
-fn field_at(text: &str, line: usize, column: usize) -> Option<&'static str> {
-    let mut offset = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            offset += l.char_indices().nth(column).map_or(l.len(), |(b, _)| b);
-            break;
-        }
-        offset += l.len();
-    }
-    let prefix = &text[..offset.min(text.len())];
-    FIELDS
-        .iter()
-        .filter_map(|f| prefix.rfind(&format!("\"{f}\"")).map(|pos| (pos, *f)))
-        .max()
-        .map(|(_, f)| f)
-}
-
-/// A short rendering of a JSON value for an error message.
-fn show(v: &Value) -> String {
-    let s = v.to_string();
-    if s.chars().count() > 40 {
-        format!("{}…", s.chars().take(40).collect::<String>())
-    } else {
-        s
-    }
-}
-
-fn get<'a>(obj: &'a serde_json::Map<String, Value>, field: &str) -> Result<&'a Value> {
-    obj.get(field)
-        .ok_or_else(|| Error::invalid(field, "(missing)", "is a required field"))
-}
-
-fn as_number(v: &Value, field: &str) -> Result<f64> {
-    v.as_f64()
-        .ok_or_else(|| Error::invalid(field, show(v), "must be a number"))
-}
-
-fn as_count(v: &Value, field: &str) -> Result<usize> {
-    v.as_u64()
-        .and_then(|x| usize::try_from(x).ok())
-        .ok_or_else(|| Error::invalid(field, show(v), "must be a non-negative integer"))
-}
-
-fn as_array<'a>(v: &'a Value, field: &str, what: &str) -> Result<&'a Vec<Value>> {
-    v.as_array()
-        .ok_or_else(|| Error::invalid(field, show(v), format!("must be a list of {what}")))
-}
-
-fn numbers(v: &Value, field: &str) -> Result<Vec<f64>> {
-    as_array(v, field, "numbers")?
-        .iter()
-        .enumerate()
-        .map(|(i, x)| as_number(x, &format!("{field}[{i}]")))
-        .collect()
-}
-
-/// Reads the schema's fields out of a parsed JSON document, naming the field on any type error.
-fn spec_from_value(value: &Value) -> Result<FiniteMdpSpec> {
-    let obj = value
-        .as_object()
-        .ok_or_else(|| Error::invalid("mdp", show(value), "must be a JSON object"))?;
-    if let Some(unknown) = obj.keys().find(|k| !FIELDS.contains(&k.as_str())) {
-        return Err(Error::invalid(
-            unknown.as_str(),
-            "(unknown field)",
-            format!("allowed fields are {}", FIELDS.join(", ")),
-        ));
-    }
-    let name = get(obj, "name")?;
-    let name = name
-        .as_str()
-        .ok_or_else(|| Error::invalid("name", show(name), "must be a string"))?
-        .to_string();
-    let description = match obj.get("description") {
-        None | Some(Value::Null) => None,
-        Some(Value::String(s)) => Some(s.clone()),
-        Some(v) => return Err(Error::invalid("description", show(v), "must be a string")),
-    };
-    let n_states = as_count(get(obj, "n_states")?, "n_states")?;
-    let n_actions = as_count(get(obj, "n_actions")?, "n_actions")?;
-    let gamma = as_number(get(obj, "gamma")?, "gamma")?;
-    let initial = numbers(get(obj, "initial")?, "initial")?;
-    let transitions = as_array(
-        get(obj, "transitions")?,
-        "transitions",
-        "per-state lists of rows",
-    )?
-    .iter()
-    .enumerate()
-    .map(|(s, per_action)| {
-        let field = format!("transitions[{s}]");
-        as_array(per_action, &field, "rows (one per action)")?
-            .iter()
-            .enumerate()
-            .map(|(a, row)| numbers(row, &format!("{field}[{a}]")))
-            .collect::<Result<Vec<_>>>()
-    })
-    .collect::<Result<Vec<_>>>()?;
-    let rewards = as_array(
-        get(obj, "rewards")?,
-        "rewards",
-        "per-state lists of numbers",
-    )?
-    .iter()
-    .enumerate()
-    .map(|(s, row)| numbers(row, &format!("rewards[{s}]")))
-    .collect::<Result<Vec<_>>>()?;
-    let terminal = match obj.get("terminal") {
-        None | Some(Value::Null) => Vec::new(),
-        Some(v) => as_array(v, "terminal", "state indices")?
-            .iter()
-            .enumerate()
-            .map(|(i, x)| as_count(x, &format!("terminal[{i}]")))
-            .collect::<Result<Vec<_>>>()?,
-    };
-    Ok(FiniteMdpSpec {
-        name,
-        description,
-        n_states,
-        n_actions,
-        gamma,
-        initial,
-        transitions,
-        rewards,
-        terminal,
-    })
 }
