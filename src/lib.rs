@@ -5,10 +5,10 @@
 //! | lecture section | module |
 //! |---|---|
 //! | numerics the algorithms share | [`nn`], [`dist`], [`optim`], [`linalg`], [`stats`] |
-//! | environments (gymnasium-exact classic control, finite MDPs) | [`mod@env`], [`exact`] |
+//! | environments (gymnasium-exact classic control, finite MDPs), replaying gymnasium's recordings | [`mod@env`], [`exact`], [`oracle`] |
 //! | policies, rollouts | [`policy`], [`rollout`] |
 //! | Lecture 1 — policy gradient: REINFORCE | [`pg::reinforce`] |
-//! | Lecture 1 — baselines and reward-to-go (variance reduction) | [`pg::estimators`] |
+//! | Lecture 1 — baselines and reward-to-go (variance reduction), the exact gradient they estimate | [`pg::estimators`], [`pg::exact_gradient`] |
 //! | Lecture 1 — natural policy gradient, TRPO | [`pg::npg`], [`pg::trpo`] |
 //! | Lecture 1 — GAE, PPO | [`pg::gae`], [`pg::ppo`] |
 //! | Lecture 2 — model-based RL: Dyna-Q, Dyna-Q+ (models from counts, planning) | [`mbrl::dyna`] |
@@ -34,11 +34,11 @@ pub mod linalg;
 pub mod mbrl;
 pub mod nn;
 pub mod optim;
+pub mod oracle;
 pub mod pg;
 pub mod plot;
 pub mod policy;
 pub mod render;
-pub mod replay;
 pub mod rollout;
 pub mod runlog;
 pub mod stats;
