@@ -13,6 +13,7 @@
 
 pub mod checker;
 pub mod classic;
+pub mod normalize;
 pub mod robots;
 pub mod tabular;
 mod vec_env;

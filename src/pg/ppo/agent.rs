@@ -1,0 +1,450 @@
+//! The PPO agent: its state between updates, and [`Ppo::update`], CleanRL's loop body top to
+//! bottom.
+
+use std::time::Instant;
+
+use nalgebra::{DMatrix, DVector};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::buffer::RolloutBuffer;
+use super::config::PpoConfig;
+use super::loss::{clipped_loss_and_grad, minibatch_loss_and_grad, EpochStats, PolicyLoss};
+use super::run::{PpoLog, PpoRun, TrainedPolicy};
+use crate::env::normalize::{RewardScale, RunningNorm};
+use crate::env::{self, Action, VecEnv};
+use crate::error::{Error, Result};
+use crate::nn::Activation;
+use crate::optim::{clip_grad_norm, linear_anneal, Adam};
+use crate::policy::MlpPolicy;
+use crate::stats;
+use crate::value::ValueFunction;
+
+/// Everything a PPO run carries from one update to the next except its envs — with the envs'
+/// snapshots, what a checkpoint holds. (The rollout buffer is not part of it: every update
+/// overwrites it whole.)
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PpoState {
+    /// The run's configuration.
+    pub config: PpoConfig,
+    /// The actor π_θ.
+    pub policy: MlpPolicy,
+    /// The critic V_φ (PPO steps it with [`PpoState::adam`], not with its own optimizer).
+    pub value: ValueFunction,
+    /// The one Adam over (θ, φ): moments and step count.
+    pub adam: Adam,
+    /// The running observation normalizer (if `norm_obs`).
+    pub obs_norm: Option<RunningNorm>,
+    /// The reward scaler (if `norm_reward`).
+    pub reward_scale: Option<RewardScale>,
+    /// The stream that initialized the networks and now samples actions and shuffles minibatches.
+    pub rng: Xoshiro256PlusPlus,
+    /// Updates done.
+    pub iteration: usize,
+    /// Environment steps taken.
+    pub env_steps: usize,
+    /// The return of each env's episode in progress.
+    pub episode_return: Vec<f64>,
+    /// The length of each env's episode in progress.
+    pub episode_length: Vec<usize>,
+    /// Seconds spent in earlier sessions of this run (before a resume).
+    pub wall_s: f64,
+    /// One row per update so far.
+    pub logs: Vec<PpoLog>,
+}
+
+/// A PPO run in progress: its state, its vectorized envs and its rollout buffer.
+///
+/// ```no_run
+/// # fn main() -> rlbook::Result<()> {
+/// use rlbook::pg::ppo::{Ppo, PpoConfig};
+/// let mut agent = Ppo::new(&PpoConfig::default())?;
+/// while !agent.is_done() {
+///     let log = agent.update()?;
+///     println!("{} steps: return {:.1}", log.env_steps, log.mean_return);
+/// }
+/// # Ok(())
+/// # }
+/// ```
+pub struct Ppo {
+    state: PpoState,
+    envs: VecEnv,
+    buffer: RolloutBuffer,
+    policy_loss: PolicyLoss,
+    session_start: Instant,
+}
+
+/// Reinitializes every layer with Gaussian `N(0, 1/fan_in)` weights and zero biases (the
+/// "no orthogonal init" arm of the ablation).
+fn gaussian_init(net: &mut crate::nn::Mlp, rng: &mut Xoshiro256PlusPlus) {
+    use rand_distr::{Distribution, Normal};
+    for layer in &mut net.layers {
+        let fan_in = layer.w.ncols() as f64;
+        let normal = Normal::new(0.0, 1.0 / fan_in.sqrt()).expect("positive std");
+        layer.w = DMatrix::from_fn(layer.w.nrows(), layer.w.ncols(), |_, _| normal.sample(rng));
+        layer.b.fill(0.0);
+    }
+}
+
+impl Ppo {
+    /// A fresh run: `config.num_envs` copies of `config.env` (copy `i` reset with seed
+    /// `seed + i`), the actor and the critic initialized from `config.seed`.
+    pub fn new(config: &PpoConfig) -> Result<Self> {
+        config.validate()?;
+        let session_start = Instant::now();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
+        let envs = Self::make_envs(config)?;
+        let obs_space = envs.observation_space();
+        let obs_dim = obs_space.dim();
+
+        // Actor and critic: separate tanh networks, as in CleanRL.
+        let mut policy = MlpPolicy::for_spaces(
+            &obs_space,
+            &envs.action_space(),
+            &config.hidden,
+            Activation::Tanh,
+            &mut rng,
+        )?;
+        let mut value = ValueFunction::new(
+            obs_dim,
+            &config.hidden,
+            crate::optim::OptimizerKind::Adam,
+            config.learning_rate,
+            &mut rng,
+        )?;
+        if !config.ortho_init {
+            gaussian_init(&mut policy.net, &mut rng);
+            gaussian_init(&mut value.net, &mut rng);
+        }
+        let n_params = policy.n_params() + value.net.n_params();
+        let state = PpoState {
+            adam: Adam::new(n_params, config.learning_rate, config.adam_eps)?,
+            obs_norm: config.norm_obs.then(|| RunningNorm::new(obs_dim)),
+            reward_scale: config
+                .norm_reward
+                .then(|| RewardScale::new(config.num_envs, config.gamma)),
+            config: config.clone(),
+            policy,
+            value,
+            rng,
+            iteration: 0,
+            env_steps: 0,
+            episode_return: vec![0.0; config.num_envs],
+            episode_length: vec![0; config.num_envs],
+            wall_s: 0.0,
+            logs: Vec::new(),
+        };
+        Ok(Self::assemble(state, envs, session_start))
+    }
+
+    fn make_envs(config: &PpoConfig) -> Result<VecEnv> {
+        VecEnv::new(|| env::make(&config.env), config.num_envs, config.seed)
+    }
+
+    fn assemble(state: PpoState, envs: VecEnv, session_start: Instant) -> Self {
+        let obs_dim = envs.observation_space().dim();
+        let buffer = RolloutBuffer::new(obs_dim, state.config.num_envs, state.config.num_steps);
+        Ppo {
+            state,
+            envs,
+            buffer,
+            policy_loss: clipped_loss_and_grad,
+            session_start,
+        }
+    }
+
+    /// Runs with `loss` as the per-sample policy loss in place of [`clipped_loss_and_grad`]
+    /// (e.g. the unclipped surrogate `−r Â`, or a KL-penalized one, for an ablation). The choice
+    /// is not part of the run's state: set it again on a resumed run.
+    pub fn with_policy_loss(mut self, loss: PolicyLoss) -> Self {
+        self.policy_loss = loss;
+        self
+    }
+
+    /// The run's configuration.
+    pub fn config(&self) -> &PpoConfig {
+        &self.state.config
+    }
+
+    /// The state a checkpoint saves (besides the envs').
+    pub fn state(&self) -> &PpoState {
+        &self.state
+    }
+
+    /// One row per update so far.
+    pub fn logs(&self) -> &[PpoLog] {
+        &self.state.logs
+    }
+
+    /// Environment steps taken so far.
+    pub fn env_steps(&self) -> usize {
+        self.state.env_steps
+    }
+
+    /// True once [`PpoConfig::num_updates`] updates are done.
+    pub fn is_done(&self) -> bool {
+        self.state.iteration >= self.state.config.num_updates()
+    }
+
+    /// Changes the run's budget to `total` environment steps, e.g. to continue a resumed run
+    /// further. Refused when it is invalid for the configuration, and with `anneal_lr` when the
+    /// number of updates would change: the learning rate of every update `i`,
+    /// `α₀ (1 − i/U)`, depends on the total `U`, so the continued run would not be the run
+    /// the schedule describes.
+    pub fn set_total_steps(&mut self, total: usize) -> Result<()> {
+        let config = PpoConfig {
+            total_steps: total,
+            ..self.state.config.clone()
+        };
+        config.validate()?;
+        let (before, after) = (self.state.config.num_updates(), config.num_updates());
+        if config.anneal_lr && after != before {
+            return Err(Error::invalid(
+                "total_steps",
+                total,
+                format!(
+                    "must keep {before} updates of {} steps while anneal_lr is on (the \
+                     learning-rate schedule depends on the number of updates)",
+                    config.num_envs * config.num_steps
+                ),
+            ));
+        }
+        self.state.config = config;
+        Ok(())
+    }
+
+    /// What the trained agent needs to act: the actor and its observation normalizer, frozen.
+    pub fn trained_policy(&self) -> TrainedPolicy {
+        TrainedPolicy {
+            env: self.state.config.env.clone(),
+            policy: self.state.policy.clone(),
+            obs_norm: self.state.obs_norm.clone(),
+        }
+    }
+
+    /// The finished (or interrupted) run: actor, critic, normalizer, logs and configuration.
+    pub fn into_run(self) -> PpoRun {
+        PpoRun {
+            policy: self.state.policy,
+            value: self.state.value,
+            obs_norm: self.state.obs_norm,
+            logs: self.state.logs,
+            config: self.state.config,
+        }
+    }
+
+    fn wall_s(&self) -> f64 {
+        self.state.wall_s + self.session_start.elapsed().as_secs_f64()
+    }
+
+    /// Normalizes `raw` with the observation normalizer, if there is one.
+    fn normalized(&self, raw: DMatrix<f64>) -> DMatrix<f64> {
+        match &self.state.obs_norm {
+            Some(norm) => norm.apply(&raw),
+            None => raw,
+        }
+    }
+
+    // ANCHOR: rollout
+    /// Runs the policy `num_steps` steps in each env and fills the buffer (observations as the
+    /// networks see them, actions, `log π_old`, rewards as learned from, `V_old`, episode ends).
+    /// An episode that ends is reset within the step and goes on. Returns the returns and
+    /// lengths of the episodes that ended.
+    fn rollout(&mut self) -> Result<(Vec<f64>, Vec<f64>)> {
+        let s = &mut self.state;
+        let buf = &mut self.buffer;
+        let (n_envs, n_steps) = (buf.n_envs, buf.n_steps);
+        let obs_dim = buf.obs.nrows();
+        let (mut finished_returns, mut finished_lengths) = (Vec::new(), Vec::new());
+        buf.truncated_finals.clear();
+        for t in 0..n_steps {
+            let raw = DMatrix::from_column_slice(obs_dim, n_envs, self.envs.obs());
+            if let Some(norm) = s.obs_norm.as_mut() {
+                norm.update(&raw);
+            }
+            let obs = s
+                .obs_norm
+                .as_ref()
+                .map_or_else(|| raw.clone(), |n| n.apply(&raw));
+            let dists = s.policy.dists(&obs);
+            let v = s.value.predict(&obs);
+            let acts: Vec<Action> = dists.iter().map(|d| d.sample(&mut s.rng)).collect();
+            let step = self.envs.step(&acts)?;
+            let scaled = s
+                .reward_scale
+                .as_mut()
+                .map(|rs| rs.scale(&step.rewards, &step.terminated));
+            for e in 0..n_envs {
+                let k = buf.index(e, t);
+                buf.obs.set_column(k, &obs.column(e));
+                buf.log_probs[k] = dists[e].log_prob(&acts[e]);
+                buf.actions[k] = acts[e].clone();
+                buf.rewards[k] = scaled.as_ref().map_or(step.rewards[e], |r| r[e]);
+                buf.values[k] = v[e];
+                buf.ends[k] = step.terminated[e] || step.truncated[e];
+                buf.terminated[k] = step.terminated[e];
+                s.episode_return[e] += step.rewards[e];
+                s.episode_length[e] += 1;
+                if buf.ends[k] {
+                    finished_returns.push(s.episode_return[e]);
+                    finished_lengths.push(s.episode_length[e] as f64);
+                    s.episode_return[e] = 0.0;
+                    s.episode_length[e] = 0;
+                }
+                if step.truncated[e] && !step.terminated[e] {
+                    let last = step.final_obs[e].clone().ok_or_else(|| {
+                        Error::invalid(
+                            "final_obs",
+                            "missing",
+                            "a finished episode keeps its last observation",
+                        )
+                    })?;
+                    buf.truncated_finals.push((k, last));
+                }
+            }
+        }
+        s.env_steps += buf.len();
+        Ok((finished_returns, finished_lengths))
+    }
+    // ANCHOR_END: rollout
+
+    /// `V_old` of the observations the envs are in now and of the truncated episodes' final
+    /// observations, handed to [`RolloutBuffer::bootstrap`].
+    fn bootstrap(&mut self) {
+        let obs_dim = self.buffer.obs.nrows();
+        let now = DMatrix::from_column_slice(obs_dim, self.buffer.n_envs, self.envs.obs());
+        let last_values = self.state.value.predict(&self.normalized(now));
+        let finals = &self.buffer.truncated_finals;
+        let truncated_values = if finals.is_empty() {
+            Vec::new()
+        } else {
+            let raw = DMatrix::from_fn(obs_dim, finals.len(), |i, j| finals[j].1[i]);
+            self.state.value.predict(&self.normalized(raw))
+        };
+        self.buffer.bootstrap(&last_values, &truncated_values);
+    }
+
+    // ANCHOR: epochs
+    /// `update_epochs` passes over the batch in shuffled minibatches, one clipped-norm Adam step
+    /// on (θ, φ) each; stops early once an epoch's approximate KL exceeds `target_kl`. Returns
+    /// the last epoch's sums and the number of epochs run.
+    fn optimize(&mut self, iteration: usize) -> Result<(EpochStats, usize)> {
+        let s = &mut self.state;
+        let config = &s.config;
+        let minibatch_size = self.buffer.len() / config.num_minibatches;
+        let n_pi = s.policy.n_params();
+        let mut params = DVector::from_iterator(
+            n_pi + s.value.net.n_params(),
+            s.policy
+                .params()
+                .iter()
+                .chain(s.value.params().iter())
+                .copied(),
+        );
+        let mut order: Vec<usize> = (0..self.buffer.len()).collect();
+        let mut stats = EpochStats::default();
+        let mut epochs = 0;
+        for _ in 0..config.update_epochs {
+            epochs += 1;
+            order.shuffle(&mut s.rng);
+            stats = EpochStats::default();
+            for mb in order.chunks(minibatch_size) {
+                let (mut grad, mb_stats) = minibatch_loss_and_grad(
+                    &s.policy,
+                    &s.value,
+                    &self.buffer,
+                    mb,
+                    config,
+                    self.policy_loss,
+                );
+                stats.add(&mb_stats);
+                if let Some(max) = config.max_grad_norm {
+                    clip_grad_norm(&mut grad, max);
+                }
+                s.adam.step(&mut params, &grad);
+                if params.iter().any(|p| !p.is_finite()) {
+                    return Err(Error::NonFinite {
+                        quantity: "parameter".into(),
+                        iteration,
+                    });
+                }
+                s.policy.set_params(&params.rows(0, n_pi).into_owned())?;
+                s.value
+                    .net
+                    .set_params(&params.rows(n_pi, params.len() - n_pi).into_owned())?;
+            }
+            if config.target_kl.is_some_and(|kl| stats.approx_kl() > kl) {
+                break;
+            }
+        }
+        Ok((stats, epochs))
+    }
+    // ANCHOR_END: epochs
+
+    // ANCHOR: ppo
+    /// One PPO update: roll out, bootstrap, GAE, epochs of minibatch steps, log.
+    ///
+    /// Stops with [`Error::NonFinite`] naming the quantity (observation or reward, parameter)
+    /// and the update; the run cannot continue after an error (the envs have moved on).
+    pub fn update(&mut self) -> Result<&PpoLog> {
+        let iteration = self.state.iteration;
+        let config = &self.state.config;
+        let lr = if config.anneal_lr {
+            linear_anneal(config.learning_rate, iteration, config.num_updates())
+        } else {
+            config.learning_rate
+        };
+        self.state.adam.lr = lr;
+
+        // 1. Roll out num_steps in each of the num_envs envs with the current policy.
+        let (finished_returns, finished_lengths) = self.rollout()?;
+        // 2. The value of what follows each step: V_old(s'), 0 after a termination,
+        //    V_old(final obs) after a truncation, V_old(current obs) after the last step.
+        self.bootstrap();
+        let buf = &self.buffer;
+        if buf.obs.iter().chain(&buf.rewards).any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite {
+                quantity: "observation or reward".into(),
+                iteration,
+            });
+        }
+        // 3. GAE per env; the critic's fit before the update.
+        let config = &self.state.config;
+        self.buffer
+            .compute_advantages(config.gamma, config.gae_lambda);
+        let explained = stats::explained_variance(&self.buffer.values, &self.buffer.returns);
+        // 4. Several epochs of minibatch steps on the clipped surrogate.
+        let (epoch, epochs) = self.optimize(iteration)?;
+        // 5. Log.
+        let log = PpoLog {
+            iteration,
+            env_steps: self.state.env_steps,
+            mean_return: stats::mean(&finished_returns),
+            mean_length: stats::mean(&finished_lengths),
+            learning_rate: lr,
+            policy_loss: epoch.policy_loss / epoch.count,
+            value_loss: epoch.value_loss / epoch.count,
+            entropy: epoch.entropy / epoch.count,
+            old_approx_kl: epoch.old_approx_kl / epoch.count,
+            approx_kl: epoch.approx_kl / epoch.count,
+            clip_fraction: epoch.clipped / epoch.count,
+            explained_variance: explained,
+            epochs,
+            wall_s: self.wall_s(),
+        };
+        self.state.iteration += 1;
+        self.state.logs.push(log);
+        Ok(self.state.logs.last().expect("just pushed"))
+    }
+}
+
+/// Trains PPO with `config`, calling `on_update` after every update.
+pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<PpoRun> {
+    let mut agent = Ppo::new(config)?;
+    while !agent.is_done() {
+        on_update(agent.update()?);
+    }
+    Ok(agent.into_run())
+}
+// ANCHOR_END: ppo

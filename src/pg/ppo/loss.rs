@@ -1,0 +1,190 @@
+//! PPO's losses: the clipped surrogate and the value loss per sample, and one minibatch's loss
+//! and gradient over the actor and the critic.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::buffer::RolloutBuffer;
+use super::config::PpoConfig;
+use crate::policy::{ActionDist, MlpPolicy};
+use crate::stats;
+use crate::value::ValueFunction;
+
+/// A per-sample policy loss `(r, Â, ε) ↦ (ℓ, ∂ℓ/∂log π_θ(a|s))` of the probability ratio
+/// `r = π_θ(a|s) / π_old(a|s)`, the (normalized) advantage `Â` and the clip range `ε`.
+/// [`clipped_loss_and_grad`] is PPO's; [`super::Ppo::with_policy_loss`] runs with another.
+pub type PolicyLoss = fn(ratio: f64, advantage: f64, clip: f64) -> (f64, f64);
+
+// ANCHOR: clipped_objective
+/// The per-sample clipped surrogate loss `−min(r Â, clip(r, 1−ε, 1+ε) Â)` and its derivative
+/// with respect to `log π_θ(a|s)` (`∂r/∂log π = r`): `−Â r` where the unclipped term is the
+/// smaller one, and **0** where the clip is active — a sample whose ratio is already outside
+/// `[1 − ε, 1 + ε]` in the direction of its advantage pushes no further.
+pub fn clipped_loss_and_grad(ratio: f64, advantage: f64, clip: f64) -> (f64, f64) {
+    let unclipped = -advantage * ratio;
+    let clipped = -advantage * ratio.clamp(1.0 - clip, 1.0 + clip);
+    if unclipped >= clipped {
+        (unclipped, -advantage * ratio)
+    } else {
+        (clipped, 0.0)
+    }
+}
+// ANCHOR_END: clipped_objective
+
+/// The value loss `½ (V − R)²`, or with clipping `½ max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)`,
+/// and its derivative with respect to `V`.
+pub fn value_loss_and_grad(v: f64, v_old: f64, target: f64, clip: Option<f64>) -> (f64, f64) {
+    let unclipped = (v - target).powi(2);
+    match clip {
+        None => (0.5 * unclipped, v - target),
+        Some(eps) => {
+            let v_clipped = v_old + (v - v_old).clamp(-eps, eps);
+            let clipped = (v_clipped - target).powi(2);
+            if unclipped >= clipped {
+                (0.5 * unclipped, v - target)
+            } else if (v - v_old).abs() <= eps {
+                (0.5 * clipped, v_clipped - target)
+            } else {
+                (0.5 * clipped, 0.0)
+            }
+        }
+    }
+}
+
+/// What each sample of one minibatch contributed, in minibatch order, so that an epoch's sums
+/// add them one after the other ([`EpochStats::add`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MinibatchStats {
+    /// The policy loss `ℓ(r, Â, ε)` of each sample.
+    pub policy_loss: Vec<f64>,
+    /// The value loss of each sample (before the factor `vf_coef`).
+    pub value_loss: Vec<f64>,
+    /// The entropy `H(π_θ(·|s))` at each sample.
+    pub entropy: Vec<f64>,
+    /// `−log r` of each sample.
+    pub old_approx_kl: Vec<f64>,
+    /// `(r − 1) − log r` of each sample.
+    pub approx_kl: Vec<f64>,
+    /// Whether each sample's ratio left `[1 − ε, 1 + ε]`.
+    pub clipped: Vec<bool>,
+}
+
+/// The sums of one epoch's per-sample diagnostics, over the minibatches so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EpochStats {
+    /// Σ policy loss.
+    pub policy_loss: f64,
+    /// Σ value loss.
+    pub value_loss: f64,
+    /// Σ entropy.
+    pub entropy: f64,
+    /// Σ `−log r`.
+    pub old_approx_kl: f64,
+    /// Σ `(r − 1) − log r`.
+    pub approx_kl: f64,
+    /// Number of clipped samples.
+    pub clipped: f64,
+    /// Number of samples.
+    pub count: f64,
+}
+
+impl EpochStats {
+    /// Adds one minibatch's samples, in order.
+    pub fn add(&mut self, mb: &MinibatchStats) {
+        let sum = |acc: &mut f64, xs: &[f64]| xs.iter().for_each(|x| *acc += x);
+        sum(&mut self.policy_loss, &mb.policy_loss);
+        sum(&mut self.value_loss, &mb.value_loss);
+        sum(&mut self.entropy, &mb.entropy);
+        sum(&mut self.old_approx_kl, &mb.old_approx_kl);
+        sum(&mut self.approx_kl, &mb.approx_kl);
+        for &c in &mb.clipped {
+            self.clipped += f64::from(u8::from(c));
+        }
+        self.count += mb.policy_loss.len() as f64;
+    }
+
+    /// The epoch's mean approximate KL `E[(r − 1) − log r]` so far (the target-KL test).
+    pub fn approx_kl(&self) -> f64 {
+        self.approx_kl / self.count
+    }
+}
+
+// ANCHOR: minibatch_loss
+/// One minibatch's loss and its gradient with respect to (θ, φ), the actor's parameters then
+/// the critic's:
+///
+/// ```text
+/// L = mean_B ℓ(r, Â, ε) − c_e mean_B H(π_θ(·|s)) + c_v mean_B ½ (V_φ(s) − R)²
+/// ```
+///
+/// with `Â` normalized over the minibatch (sample standard deviation) if `norm_adv`, the value
+/// loss clipped around the old values if `clip_vloss`, and `ℓ` = `policy_loss`. `mb` holds the
+/// minibatch's sample indices into `buffer`, whose advantages and returns must be computed.
+pub fn minibatch_loss_and_grad(
+    policy: &MlpPolicy,
+    value: &ValueFunction,
+    buffer: &RolloutBuffer,
+    mb: &[usize],
+    config: &PpoConfig,
+    policy_loss: PolicyLoss,
+) -> (DVector<f64>, MinibatchStats) {
+    let m = mb.len() as f64;
+    let obs_dim = buffer.obs.nrows();
+    let mb_obs = DMatrix::from_fn(obs_dim, mb.len(), |i, j| buffer.obs[(i, mb[j])]);
+    let mut adv: Vec<f64> = mb.iter().map(|&k| buffer.advantages[k]).collect();
+    if config.norm_adv && adv.len() > 1 {
+        let (mean, std) = (stats::mean(&adv), stats::std_sample(&adv));
+        adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+    }
+    let clip = config.clip_vloss.then_some(config.clip_coef);
+    // Actor and critic are separate networks, so their gradients are computed on two threads
+    // at once (the same arithmetic either way: bitwise deterministic).
+    let ((grad_pi, mut samples), (grad_v, value_loss)) = rayon::join(
+        // Actor: ∂/∂θ of mean(ℓ) − c_e · mean(H), per sample through its distribution.
+        || {
+            let mut s = MinibatchStats::default();
+            let grad = policy.backprop_dist_grads(&mb_obs, |j, d: &ActionDist| {
+                let k = mb[j];
+                let log_ratio = d.log_prob(&buffer.actions[k]) - buffer.log_probs[k];
+                let ratio = log_ratio.exp();
+                let (loss, dloss_dlogp) = policy_loss(ratio, adv[j], config.clip_coef);
+                s.policy_loss.push(loss);
+                s.entropy.push(d.entropy());
+                s.old_approx_kl.push(-log_ratio);
+                s.approx_kl.push((ratio - 1.0) - log_ratio);
+                s.clipped.push((ratio - 1.0).abs() > config.clip_coef);
+                let score = d.grad_log_prob(&buffer.actions[k]);
+                let dh = d.grad_entropy();
+                score
+                    .iter()
+                    .zip(&dh)
+                    .map(|(s, e)| (dloss_dlogp * s - config.ent_coef * e) / m)
+                    .collect()
+            });
+            (grad, s)
+        },
+        // Critic: ∂/∂φ of c_v · mean(value loss).
+        || {
+            let cache = value.net.forward_cached(&mb_obs);
+            let mut losses = Vec::with_capacity(mb.len());
+            let upstream = DMatrix::from_fn(1, mb.len(), |_, j| {
+                let k = mb[j];
+                let (l, g) = value_loss_and_grad(
+                    cache.output[(0, j)],
+                    buffer.values[k],
+                    buffer.returns[k],
+                    clip,
+                );
+                losses.push(l);
+                config.vf_coef * g / m
+            });
+            (value.net.backward(&cache, &upstream).0, losses)
+        },
+    );
+    samples.value_loss = value_loss;
+    let grad = DVector::from_iterator(
+        grad_pi.len() + grad_v.len(),
+        grad_pi.iter().chain(grad_v.iter()).copied(),
+    );
+    (grad, samples)
+}
+// ANCHOR_END: minibatch_loss
