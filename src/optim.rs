@@ -65,6 +65,12 @@ impl Adam {
         })
     }
 
+    /// The number of parameters its moments are for (`None` if the first and second moments
+    /// disagree, as in an edited checkpoint).
+    pub fn n_params(&self) -> Option<usize> {
+        (self.m.len() == self.v.len()).then_some(self.m.len())
+    }
+
     /// Overrides `β₁, β₂` (each in [0, 1)).
     pub fn with_betas(mut self, beta1: f64, beta2: f64) -> Result<Self> {
         check_in_range("beta1", beta1, 0.0, 1.0 - f64::EPSILON)?;

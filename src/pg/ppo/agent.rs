@@ -9,6 +9,7 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::buffer::RolloutBuffer;
+use super::checkpoint::PpoState;
 use super::config::PpoConfig;
 use super::loss::{clipped_loss_and_grad, minibatch_loss_and_grad, EpochStats, PolicyLoss};
 use super::run::{PpoLog, PpoRun, TrainedPolicy};
@@ -20,39 +21,6 @@ use crate::optim::{clip_grad_norm, linear_anneal, Adam};
 use crate::policy::MlpPolicy;
 use crate::stats;
 use crate::value::ValueFunction;
-
-/// Everything a PPO run carries from one update to the next except its envs — with the envs'
-/// snapshots, what a checkpoint holds. (The rollout buffer is not part of it: every update
-/// overwrites it whole.)
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PpoState {
-    /// The run's configuration.
-    pub config: PpoConfig,
-    /// The actor π_θ.
-    pub policy: MlpPolicy,
-    /// The critic V_φ (PPO steps it with [`PpoState::adam`], not with its own optimizer).
-    pub value: ValueFunction,
-    /// The one Adam over (θ, φ): moments and step count.
-    pub adam: Adam,
-    /// The running observation normalizer (if `norm_obs`).
-    pub obs_norm: Option<RunningNorm>,
-    /// The reward scaler (if `norm_reward`).
-    pub reward_scale: Option<RewardScale>,
-    /// The stream that initialized the networks and now samples actions and shuffles minibatches.
-    pub rng: Xoshiro256PlusPlus,
-    /// Updates done.
-    pub iteration: usize,
-    /// Environment steps taken.
-    pub env_steps: usize,
-    /// The return of each env's episode in progress.
-    pub episode_return: Vec<f64>,
-    /// The length of each env's episode in progress.
-    pub episode_length: Vec<usize>,
-    /// Seconds spent in earlier sessions of this run (before a resume).
-    pub wall_s: f64,
-    /// One row per update so far.
-    pub logs: Vec<PpoLog>,
-}
 
 /// A PPO run in progress: its state, its vectorized envs and its rollout buffer.
 ///
@@ -68,11 +36,11 @@ pub struct PpoState {
 /// # }
 /// ```
 pub struct Ppo {
-    state: PpoState,
-    envs: VecEnv,
-    buffer: RolloutBuffer,
-    policy_loss: PolicyLoss,
-    session_start: Instant,
+    pub(super) state: PpoState,
+    pub(super) envs: VecEnv,
+    pub(super) buffer: RolloutBuffer,
+    pub(super) policy_loss: PolicyLoss,
+    pub(super) session_start: Instant,
 }
 
 /// Reinitializes every layer with Gaussian `N(0, 1/fan_in)` weights and zero biases (the
@@ -138,11 +106,11 @@ impl Ppo {
         Ok(Self::assemble(state, envs, session_start))
     }
 
-    fn make_envs(config: &PpoConfig) -> Result<VecEnv> {
+    pub(super) fn make_envs(config: &PpoConfig) -> Result<VecEnv> {
         VecEnv::new(|| env::make(&config.env), config.num_envs, config.seed)
     }
 
-    fn assemble(state: PpoState, envs: VecEnv, session_start: Instant) -> Self {
+    pub(super) fn assemble(state: PpoState, envs: VecEnv, session_start: Instant) -> Self {
         let obs_dim = envs.observation_space().dim();
         let buffer = RolloutBuffer::new(obs_dim, state.config.num_envs, state.config.num_steps);
         Ppo {
@@ -156,7 +124,7 @@ impl Ppo {
 
     /// Runs with `loss` as the per-sample policy loss in place of [`clipped_loss_and_grad`]
     /// (e.g. the unclipped surrogate `−r Â`, or a KL-penalized one, for an ablation). The choice
-    /// is not part of the run's state: set it again on a resumed run.
+    /// is not saved in a checkpoint: set it again after [`Ppo::resume`].
     pub fn with_policy_loss(mut self, loss: PolicyLoss) -> Self {
         self.policy_loss = loss;
         self
@@ -187,33 +155,6 @@ impl Ppo {
         self.state.iteration >= self.state.config.num_updates()
     }
 
-    /// Changes the run's budget to `total` environment steps, e.g. to continue a resumed run
-    /// further. Refused when it is invalid for the configuration, and with `anneal_lr` when the
-    /// number of updates would change: the learning rate of every update `i`,
-    /// `α₀ (1 − i/U)`, depends on the total `U`, so the continued run would not be the run
-    /// the schedule describes.
-    pub fn set_total_steps(&mut self, total: usize) -> Result<()> {
-        let config = PpoConfig {
-            total_steps: total,
-            ..self.state.config.clone()
-        };
-        config.validate()?;
-        let (before, after) = (self.state.config.num_updates(), config.num_updates());
-        if config.anneal_lr && after != before {
-            return Err(Error::invalid(
-                "total_steps",
-                total,
-                format!(
-                    "must keep {before} updates of {} steps while anneal_lr is on (the \
-                     learning-rate schedule depends on the number of updates)",
-                    config.num_envs * config.num_steps
-                ),
-            ));
-        }
-        self.state.config = config;
-        Ok(())
-    }
-
     /// What the trained agent needs to act: the actor and its observation normalizer, frozen.
     pub fn trained_policy(&self) -> TrainedPolicy {
         TrainedPolicy {
@@ -234,7 +175,7 @@ impl Ppo {
         }
     }
 
-    fn wall_s(&self) -> f64 {
+    pub(super) fn wall_s(&self) -> f64 {
         self.state.wall_s + self.session_start.elapsed().as_secs_f64()
     }
 

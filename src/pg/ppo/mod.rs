@@ -20,12 +20,14 @@
 
 mod agent;
 mod buffer;
+mod checkpoint;
 mod config;
 mod loss;
 mod run;
 
-pub use agent::{train, Ppo, PpoState};
+pub use agent::{train, Ppo};
 pub use buffer::RolloutBuffer;
+pub use checkpoint::{load_trained_policy, PpoState};
 pub use config::PpoConfig;
 pub use loss::{
     clipped_loss_and_grad, minibatch_loss_and_grad, value_loss_and_grad, EpochStats,

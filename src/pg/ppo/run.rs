@@ -112,8 +112,8 @@ impl PpoRun {
 }
 
 /// A trained actor with the observation normalizer it was trained with (PPO's, frozen; none for
-/// REINFORCE, NPG and TRPO). A PPO run's checkpoint ("ppo") holds one: enough to evaluate and
-/// render the policy (`rlbook eval`), not to resume training.
+/// REINFORCE, NPG and TRPO): enough to evaluate and render the policy (`rlbook eval`, which
+/// reads it from a PPO checkpoint with [`super::load_trained_policy`]), not to resume training.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrainedPolicy {
     /// The env it was trained on.
