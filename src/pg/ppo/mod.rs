@@ -17,6 +17,8 @@
 //! (one rollout and its advantages), the losses ([`clipped_loss_and_grad`],
 //! [`value_loss_and_grad`], [`minibatch_loss_and_grad`]) and the agent [`Ppo`], whose
 //! [`Ppo::update`] is one iteration of CleanRL's loop; [`train`] repeats it.
+//! A run can be saved between updates and resumed with bitwise the same result as an
+//! uninterrupted one ([`Ppo::save`], [`Ppo::resume`]).
 
 mod agent;
 mod buffer;
