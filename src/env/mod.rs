@@ -17,6 +17,7 @@
 
 pub mod checker;
 pub mod classic;
+pub mod normalize;
 pub mod robots;
 mod snapshot;
 pub mod tabular;
