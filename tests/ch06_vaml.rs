@@ -15,6 +15,8 @@
 //!
 //! Every sample comes from fixed seeds; the tolerances are derived at each assert.
 
+mod common;
+
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
@@ -524,13 +526,8 @@ fn the_exercise_checker_accepts_the_loss_and_names_a_slip() {
 
 #[test]
 fn rlbook_train_itervaml_logs_every_iteration_and_refuses_other_flags() {
-    let dir = std::env::temp_dir().join(format!("rlbook-itervaml-{}", std::process::id()));
-    let run = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_rlbook"))
-            .args(args)
-            .output()
-            .unwrap()
-    };
+    let dir = common::TempDir::new("itervaml");
+    let run = common::rlbook;
     let out = run(&[
         "train",
         "itervaml",
@@ -543,13 +540,9 @@ fn rlbook_train_itervaml_logs_every_iteration_and_refuses_other_flags() {
         "--seed",
         "2",
         "--out",
-        dir.to_str().unwrap(),
+        dir.arg(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", common::stderr(&out));
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let rows: Vec<Vec<f64>> = csv
         .lines()
@@ -571,10 +564,9 @@ fn rlbook_train_itervaml_logs_every_iteration_and_refuses_other_flags() {
     assert!(std::fs::read_to_string(dir.join("summary.json"))
         .unwrap()
         .contains("\"itervaml\""));
-    std::fs::remove_dir_all(&dir).ok();
     for (flag, value) in [("--lr", "0.1"), ("--env", "cartpole"), ("--blocks", "0")] {
         let out = run(&["train", "itervaml", flag, value, "--out", "/nonexistent/x"]);
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = common::stderr(&out);
         assert!(!out.status.success());
         let named = if flag == "--blocks" { "n_blocks" } else { flag };
         assert!(err.contains(named) && err.lines().count() == 1, "{err}");

@@ -11,6 +11,8 @@
 //!
 //! Every random draw comes from a fixed seed; the tolerances are derived at each assert.
 
+mod common;
+
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
@@ -346,15 +348,8 @@ fn comparison_decision_aware_beats_mle_under_aggregation_and_all_tie_when_tabula
 
 #[test]
 fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
-    use std::process::Command;
-    let rlbook = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_rlbook"))
-            .args(args)
-            .output()
-            .expect("the rlbook binary runs")
-    };
-    let out = std::env::temp_dir().join(format!("rlbook-ch07-paml-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    use common::{rlbook, stderr, stdout};
+    let out = common::TempDir::new("ch07-paml");
     let o = rlbook(&[
         "train",
         "paml",
@@ -365,11 +360,10 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
         "--seed",
         "2",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    assert!(String::from_utf8_lossy(&o.stdout).contains("paml on the chain (5 blocks)"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("paml on the chain (5 blocks)"));
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines[0], "iteration,paml_return,mle_return,paml_loss");
@@ -386,7 +380,6 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
     assert!((last[1] - runs[2].paml_return).abs() <= 1e-12 * runs[2].paml_return.abs());
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(summary.contains("\"paml\""), "{summary}");
-    let _ = std::fs::remove_dir_all(&out);
 
     for (args, named) in [
         (&["train", "paml", "--lr", "0.1"][..], "--lr"),
@@ -397,7 +390,7 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
         ),
     ] {
         let o = rlbook(args);
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = stderr(&o);
         assert!(!o.status.success(), "{args:?} was accepted");
         assert!(err.contains(named), "{args:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "a one-line error: {err}");

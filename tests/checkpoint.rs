@@ -1,18 +1,11 @@
 //! Checkpoints and determinism: a resumed run is bitwise the uninterrupted one; a seed fixes a
 //! run whatever the thread count; corrupt or incompatible checkpoints are refused clearly.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
+use common::{checkpoint_state, metrics_without_wall, rlbook_ok, rlbook_with_env, TempDir};
 use rlbook::checkpoint;
 use rlbook::pg::reinforce::{IterationLog, Reinforce, ReinforceConfig};
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rlbook-ckpt-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Every logged number but the wall-clock time, as bits.
 fn log_bits(logs: &[IterationLog]) -> Vec<[u64; 7]> {
@@ -66,7 +59,7 @@ fn resumed_run_is_bitwise_the_uninterrupted_run() {
             straight.update().unwrap();
         }
 
-        let dir = temp_dir(&format!("{env}-{}", cfg.estimator.name()));
+        let dir = TempDir::new(&format!("ckpt-{env}-{}", cfg.estimator.name()));
         let path = dir.join("checkpoint.json");
         let mut first = Reinforce::new(&cfg).unwrap();
         for _ in 0..5 {
@@ -95,7 +88,6 @@ fn resumed_run_is_bitwise_the_uninterrupted_run() {
         );
         assert!(straight.state.optimizer == resumed.state.optimizer);
         assert!(straight.state.value == resumed.state.value);
-        let _ = std::fs::remove_dir_all(dir);
     }
 }
 
@@ -116,31 +108,18 @@ fn the_same_seed_gives_the_same_run_and_another_seed_another() {
     assert_ne!(run(7).1, run(8).1);
 }
 
-fn cli_train(out: &std::path::Path, threads: &str, args: &[&str]) {
-    let status = Command::new(env!("CARGO_BIN_EXE_rlbook"))
-        .arg("train")
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .env("RAYON_NUM_THREADS", threads)
-        .status()
-        .unwrap();
-    assert!(status.success());
+fn cli_train(out: &TempDir, threads: &str, args: &[&str]) {
+    let args: Vec<&str> = ["train"]
+        .into_iter()
+        .chain(args.iter().copied())
+        .chain(["--out", out.arg()])
+        .collect();
+    let o = rlbook_with_env(&args, &[("RAYON_NUM_THREADS", threads)]);
+    assert!(o.status.success(), "{args:?}: {}", common::stderr(&o));
 }
 
-fn metrics_without_wall(dir: &std::path::Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("metrics.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-        .collect()
-}
-
-fn checkpoint_params(dir: &std::path::Path) -> serde_json::Value {
-    let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap())
-            .unwrap();
-    doc["state"]["policy"].clone()
+fn checkpoint_params(dir: &TempDir) -> serde_json::Value {
+    checkpoint_state(dir.path())["policy"].clone()
 }
 
 #[test]
@@ -160,29 +139,28 @@ fn thread_count_does_not_change_results() {
         &["ppo", "--steps", "1536", "--seed", "5"],
     ];
     for (k, args) in runs.iter().enumerate() {
-        let one = temp_dir(&format!("threads1-{k}"));
-        let two = temp_dir(&format!("threads2-{k}"));
+        let one = TempDir::new(&format!("ckpt-threads1-{k}"));
+        let two = TempDir::new(&format!("ckpt-threads2-{k}"));
         cli_train(&one, "1", args);
         cli_train(&two, "2", args);
         assert_eq!(
-            metrics_without_wall(&one),
-            metrics_without_wall(&two),
+            metrics_without_wall(one.path()),
+            metrics_without_wall(two.path()),
             "{args:?}"
         );
         if args[0] != "ppo" {
             assert_eq!(checkpoint_params(&one), checkpoint_params(&two), "{args:?}");
         }
-        let _ = std::fs::remove_dir_all(one);
-        let _ = std::fs::remove_dir_all(two);
     }
 }
 
 #[test]
 fn cli_resume_matches_an_uninterrupted_cli_run() {
-    let bin = env!("CARGO_BIN_EXE_rlbook");
-    let full = temp_dir("cli-full");
-    let part = temp_dir("cli-part");
-    let run = |args: &[&str]| assert!(Command::new(bin).args(args).status().unwrap().success());
+    let full = TempDir::new("ckpt-cli-full");
+    let part = TempDir::new("ckpt-cli-part");
+    let run = |args: &[&str]| {
+        rlbook_ok(args);
+    };
     run(&[
         "train",
         "reinforce",
@@ -191,7 +169,7 @@ fn cli_resume_matches_an_uninterrupted_cli_run() {
         "--seed",
         "9",
         "--out",
-        full.to_str().unwrap(),
+        full.arg(),
     ]);
     run(&[
         "train",
@@ -201,31 +179,32 @@ fn cli_resume_matches_an_uninterrupted_cli_run() {
         "--seed",
         "9",
         "--out",
-        part.to_str().unwrap(),
+        part.arg(),
     ]);
     run(&[
         "train",
         "reinforce",
         "--resume",
-        part.to_str().unwrap(),
+        part.arg(),
         "--iters",
         "10",
     ]);
-    assert_eq!(metrics_without_wall(&full), metrics_without_wall(&part));
+    assert_eq!(
+        metrics_without_wall(full.path()),
+        metrics_without_wall(part.path())
+    );
     assert_eq!(checkpoint_params(&full), checkpoint_params(&part));
-    let _ = std::fs::remove_dir_all(full);
-    let _ = std::fs::remove_dir_all(part);
 }
 
 #[test]
 fn corrupt_or_incompatible_checkpoints_are_refused_clearly() {
-    let dir = temp_dir("corrupt");
+    let dir = TempDir::new("ckpt-corrupt");
     let good = dir.join("good.json");
     let mut agent = Reinforce::new(&config("cartpole")).unwrap();
     agent.update().unwrap();
     agent.save(&good).unwrap();
     let text = std::fs::read_to_string(&good).unwrap();
-    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let doc = common::read_json(&good);
 
     let edited = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
         let mut d = doc.clone();
@@ -275,5 +254,4 @@ fn corrupt_or_incompatible_checkpoints_are_refused_clearly() {
     assert!(Reinforce::resume(&good).is_ok());
     let (algo, _) = checkpoint::read(&good).unwrap();
     assert_eq!(algo, "reinforce");
-    let _ = std::fs::remove_dir_all(dir);
 }

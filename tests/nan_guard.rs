@@ -2,8 +2,9 @@
 //! (observation, reward, parameter) — and leaves the agent and the files already written as they
 //! were.
 
-use std::process::Command;
+mod common;
 
+use common::{rlbook, rlbook_ok, stderr, TempDir};
 use rlbook::env::{make, Action, Env, Space, StepOutcome};
 use rlbook::error::{Error, Result};
 use rlbook::pg::reinforce::{Reinforce, ReinforceConfig};
@@ -118,35 +119,25 @@ fn an_exploding_parameter_is_caught_before_it_is_stored() {
 
 #[test]
 fn a_failed_cli_run_leaves_earlier_files_intact() {
-    let bin = env!("CARGO_BIN_EXE_rlbook");
-    let dir = std::env::temp_dir().join(format!("rlbook-nan-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let ok = Command::new(bin)
-        .args(["train", "reinforce", "--iters", "3", "--out"])
-        .arg(&dir)
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    let dir = TempDir::new("nan-guard");
+    rlbook_ok(&["train", "reinforce", "--iters", "3", "--out", dir.arg()]);
     let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
     let before: Vec<Vec<u8>> = ["metrics.csv", "summary.json", "checkpoint.json"]
         .iter()
         .map(|f| read(f))
         .collect();
-    let o = Command::new(bin)
-        .args([
-            "train",
-            "reinforce",
-            "--lr",
-            "1.7e308",
-            "--checkpoint-every",
-            "1",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let o = rlbook(&[
+        "train",
+        "reinforce",
+        "--lr",
+        "1.7e308",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        dir.arg(),
+    ]);
     assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(&o);
     assert_eq!(
         err.trim_end(),
         "error: training stopped at iteration 0: the parameter became NaN or infinite"
@@ -156,7 +147,6 @@ fn a_failed_cli_run_leaves_earlier_files_intact() {
         .map(|f| read(f))
         .collect();
     assert_eq!(before, after, "the earlier run's files are untouched");
-    let leftovers = std::fs::read_dir(&dir).unwrap().count();
+    let leftovers = std::fs::read_dir(dir.path()).unwrap().count();
     assert_eq!(leftovers, 3, "no temporary files left behind");
-    let _ = std::fs::remove_dir_all(&dir);
 }

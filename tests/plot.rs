@@ -1,5 +1,7 @@
 //! The learning-curve figure: valid SVG with a band per multi-run curve, atomic save.
 
+mod common;
+
 use rlbook::plot::{learning_curves, Curve};
 
 #[test]
@@ -17,13 +19,12 @@ fn learning_curve_svg_has_line_band_and_labels() {
     assert!(fig.svg.starts_with("<svg"));
     assert!(fig.svg.contains("two seeds (n=2)") && fig.svg.contains("iteration"));
     assert!(fig.svg.contains("<polygon"), "the 2-run curve needs a band");
-    let dir = std::env::temp_dir().join(format!("rlbook-plot-{}", std::process::id()));
+    let dir = common::TempDir::new("plot");
     let path = dir.join("sub/fig.svg");
     fig.save(&path).unwrap();
     assert_eq!(std::fs::read_to_string(&path).unwrap(), fig.svg);
     let leftovers: Vec<_> = std::fs::read_dir(dir.join("sub")).unwrap().collect();
     assert_eq!(leftovers.len(), 1, "no temporary file may remain");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]

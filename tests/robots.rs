@@ -2,6 +2,8 @@
 //! the rapier cart-pole with gymnasium's analytic CartPole, energy conservation of an unactuated
 //! pendulum, joint limits, and the hopper's contact with the ground and its fall condition.
 
+mod common;
+
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
@@ -297,8 +299,7 @@ fn hopper_random_policy_falls() {
 
 #[test]
 fn robots_render_as_frames_and_gifs() {
-    let dir = std::env::temp_dir().join(format!("rlbook-robots-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("robots-render");
     for name in robot_names() {
         let mut env = make(name).unwrap();
         assert!(rlbook::render::can_render(env.id()), "{name}");
@@ -323,7 +324,6 @@ fn robots_render_as_frames_and_gifs() {
         let svg = rlbook::render::robot_frame_svg(robot.as_ref()).unwrap().svg;
         assert!(svg.contains("<svg"), "{name}");
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 // ---- Learning on the robots (the book's full results are `rlbook figures robot_*`) ----
@@ -398,12 +398,10 @@ fn ppo_checkpoint_round_trips_for_evaluation() {
     };
     let trained = train(&config, &mut |_| {}).unwrap().trained_policy();
     assert!(trained.obs_norm.is_some());
-    let dir = std::env::temp_dir().join(format!("rlbook-ppo-ckpt-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("robots-ppo-ckpt");
     let path = dir.join("checkpoint.json");
     rlbook::checkpoint::save(&path, "ppo", &trained).unwrap();
     let loaded: TrainedPolicy = rlbook::checkpoint::load(&path, "ppo").unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(loaded, trained);
     let eval = |p: &TrainedPolicy| {
         let mut env = make("robot-reacher").unwrap();

@@ -2,8 +2,9 @@
 //! and what is allowed — never a panic. Each case below is a distinct bad input; the test counts
 //! them and requires at least 50.
 
-use std::process::Command;
+mod common;
 
+use common::{rlbook, stderr};
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -288,13 +289,6 @@ fn mdp_json_cases() -> Vec<(&'static str, String, &'static str)> {
     ]
 }
 
-fn rlbook(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_rlbook"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
 fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
     let v = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     let missing = format!("{dir}/no-such-run");
@@ -506,8 +500,8 @@ fn at_least_fifty_bad_inputs_get_clear_errors() {
     }
 
     // A real run to point eval and plot at.
-    let dir = std::env::temp_dir().join(format!("rlbook-validation-{}", std::process::id()));
-    let dir_s = dir.to_str().unwrap().to_string();
+    let dir = common::TempDir::new("validation");
+    let dir_s = dir.arg().to_string();
     assert!(
         rlbook(&["train", "reinforce", "--iters", "2", "--out", &dir_s])
             .status
@@ -516,7 +510,7 @@ fn at_least_fifty_bad_inputs_get_clear_errors() {
     for (args, needle) in cli_cases(&dir_s) {
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = rlbook(&refs);
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = stderr(&o);
         assert!(!o.status.success(), "{args:?} should fail");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err:?}");
@@ -526,7 +520,6 @@ fn at_least_fifty_bad_inputs_get_clear_errors() {
         );
         count += 1;
     }
-    let _ = std::fs::remove_dir_all(&dir);
 
     println!("{count} bad inputs, each rejected with a one-line error");
     assert!(count >= 50, "only {count} cases");
