@@ -144,12 +144,46 @@ pub struct ContinuousDynaLog {
     /// *before* them — a held-out one-step error (`None` for the first iteration and the true
     /// model).
     pub heldout_mse: Option<f64>,
-    /// Mean return of the imagined episodes of the last planner update.
+    /// Mean return of the imagined episodes of the last planner update (NaN with no planner
+    /// updates; JSON writes it as `null`, read back as NaN).
+    #[serde(deserialize_with = "nan_from_null")]
     pub imagined_return: f64,
     /// Imagined env steps taken so far.
     pub imagined_steps: usize,
-    /// Seconds since the run started.
+    /// Seconds since the run started (earlier sessions of a resumed run included).
     pub wall_s: f64,
+}
+
+/// JSON has no NaN: serde_json writes it as `null`, which this reads back as NaN.
+fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// Everything a [`ContinuousDyna`] run carries from one iteration to the next — what its
+/// checkpoint holds.
+///
+/// The envs are not in it: every real episode starts from `reset(seed)` with a seed drawn from
+/// the episode counter, and the imagined env is rebuilt from the data and the model at every
+/// iteration, so neither carries anything across iterations.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ContinuousDynaState {
+    /// The settings.
+    pub config: ContinuousDynaConfig,
+    /// The planner's state: policy, value function, optimizer, streams, counters, logs.
+    pub planner: crate::pg::reinforce::ReinforceState,
+    /// Every real transition so far.
+    pub data: Transitions,
+    /// The current learned model, with an MLP's optimizer moments and minibatch stream (the
+    /// next fit warm-starts from them).
+    pub model: Option<LearnedModel>,
+    /// The stream that samples the real episodes' actions.
+    pub act_rng: Rng,
+    /// Real episodes played so far (they pick the next episodes' reset seeds).
+    pub episodes: u64,
+    /// Seconds of wall time spent so far.
+    pub wall_s: f64,
+    /// One row per iteration so far.
+    pub logs: Vec<ContinuousDynaLog>,
 }
 
 /// A Dyna run in progress.
@@ -168,6 +202,8 @@ pub struct ContinuousDyna {
     known: Option<RewardFn>,
     act_rng: Rng,
     episodes: u64,
+    /// Seconds spent in earlier sessions of this run (before a resume).
+    wall_s: f64,
     start: Instant,
 }
 
@@ -175,6 +211,27 @@ impl ContinuousDyna {
     /// A fresh run. The planner is built exactly as a model-free [`Reinforce`] run with the
     /// same seed, so both start from the same policy.
     pub fn new(config: &ContinuousDynaConfig) -> Result<Self> {
+        let (real, known) = Self::real_env(config)?;
+        // The placeholder env is replaced by the first model before the first update.
+        let planner = Reinforce::with_env(&Self::planner_config(config), env::make(&config.env)?)?;
+        Ok(ContinuousDyna {
+            config: config.clone(),
+            planner,
+            data: Transitions::default(),
+            model: None,
+            logs: Vec::new(),
+            real,
+            known,
+            act_rng: Rng::seed_from_u64(config.seed.wrapping_mul(0x9E37_79B9).wrapping_add(7)),
+            episodes: 0,
+            wall_s: 0.0,
+            start: Instant::now(),
+        })
+    }
+
+    /// The real env of `config` and its known reward function, refusing a known reward the
+    /// env does not have.
+    fn real_env(config: &ContinuousDynaConfig) -> Result<(Box<dyn Env>, Option<RewardFn>)> {
         config.validate()?;
         let real = env::make(&config.env)?;
         let known = known_reward(&config.env);
@@ -188,24 +245,157 @@ impl ContinuousDyna {
                 format!("{} has no known reward function; use model", config.env),
             ));
         }
-        let planner_config = ReinforceConfig {
+        Ok((real, known))
+    }
+
+    /// The planner's settings: `config.planner` with the run's seed.
+    fn planner_config(config: &ContinuousDynaConfig) -> ReinforceConfig {
+        ReinforceConfig {
             seed: config.seed,
             ..config.planner.clone()
-        };
-        // The placeholder env is replaced by the first model before the first update.
-        let planner = Reinforce::with_env(&planner_config, env::make(&config.env)?)?;
-        Ok(ContinuousDyna {
-            config: config.clone(),
+        }
+    }
+
+    /// Continues a run from its saved state, checking that the parts fit together.
+    pub fn from_state(state: ContinuousDynaState) -> Result<Self> {
+        let ContinuousDynaState {
+            config,
             planner,
-            data: Transitions::default(),
-            model: None,
-            logs: Vec::new(),
+            data,
+            model,
+            act_rng,
+            episodes,
+            wall_s,
+            logs,
+        } = state;
+        let (real, known) = Self::real_env(&config)?;
+        if planner.config != Self::planner_config(&config) {
+            return Err(Error::invalid(
+                "checkpoint planner config",
+                planner.config.update.algorithm(),
+                "must be the run's planner config with the run's seed",
+            ));
+        }
+        let n = data.len();
+        let lengths = [
+            data.obs.len(),
+            data.actions.len(),
+            data.next_obs.len(),
+            data.states.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(Error::invalid(
+                "checkpoint data",
+                format!("{lengths:?} rows and {n} rewards"),
+                "every column of the transitions must have one row per reward",
+            ));
+        }
+        let (obs_dim, act_dim) = (real.observation_space().dim(), real.action_space().dim());
+        if let Some(i) = (0..n).find(|&i| {
+            data.obs[i].len() != obs_dim
+                || data.next_obs[i].len() != obs_dim
+                || data.actions[i].len() != act_dim
+        }) {
+            return Err(Error::invalid(
+                format!("checkpoint data[{i}]"),
+                format!(
+                    "{}-dim observation, {}-dim action",
+                    data.obs[i].len(),
+                    data.actions[i].len()
+                ),
+                format!(
+                    "{} has {obs_dim}-dim observations and {act_dim}-dim actions",
+                    config.env
+                ),
+            ));
+        }
+        let (n_in, n_out) = (obs_dim + act_dim, obs_dim + 1);
+        let model_fits = match (&model, config.model) {
+            (None, _) => true,
+            (Some(LearnedModel::Linear(m)), DynaModel::Learned(ModelClass::Linear)) => {
+                m.w.shape() == (n_out, n_in + 1)
+            }
+            (Some(LearnedModel::Mlp(m)), DynaModel::Learned(ModelClass::Mlp)) => {
+                m.net.in_dim() == n_in && m.net.out_dim() == n_out
+            }
+            _ => false,
+        };
+        if !model_fits {
+            return Err(Error::invalid(
+                "checkpoint model",
+                model.as_ref().map_or("none", |m| match m {
+                    LearnedModel::Linear(_) => "linear",
+                    LearnedModel::Mlp(_) => "mlp",
+                }),
+                format!(
+                    "must be a {} model of {n_in} inputs and {n_out} outputs",
+                    config.model.name()
+                ),
+            ));
+        }
+        Ok(ContinuousDyna {
+            planner: Reinforce::from_state(planner)?,
+            config,
+            data,
+            model,
+            logs,
             real,
             known,
-            act_rng: Rng::seed_from_u64(config.seed.wrapping_mul(0x9E37_79B9).wrapping_add(7)),
-            episodes: 0,
+            act_rng,
+            episodes,
+            wall_s,
             start: Instant::now(),
         })
+    }
+
+    /// The run's state as a checkpoint holds it (the wall time so far included).
+    pub fn state(&self) -> ContinuousDynaState {
+        let wall_s = self.wall_s();
+        let mut planner = self.planner.state.clone();
+        // The planner only ever runs inside this loop, so its wall time is the run's.
+        planner.wall_s = wall_s;
+        ContinuousDynaState {
+            config: self.config.clone(),
+            planner,
+            data: self.data.clone(),
+            model: self.model.clone(),
+            act_rng: self.act_rng.clone(),
+            episodes: self.episodes,
+            wall_s,
+            logs: self.logs.clone(),
+        }
+    }
+
+    /// Writes the run's checkpoint to `path` (atomically; algorithm `dyna`). A run resumed from
+    /// it ([`ContinuousDyna::resume`]) continues bitwise as if never stopped.
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        crate::checkpoint::save(path, "dyna", &self.state())
+    }
+
+    /// Reads a checkpoint written by [`ContinuousDyna::save`].
+    pub fn resume(path: &std::path::Path) -> Result<Self> {
+        Self::from_state(crate::checkpoint::load(path, "dyna")?)
+    }
+
+    /// Changes the budget of real env steps, e.g. to train a resumed run further. Refuses a
+    /// total below the real steps already taken.
+    pub fn set_real_steps(&mut self, total: usize) -> Result<()> {
+        let done = self.data.len();
+        check_at_least("real_steps", total, 1)?;
+        if total < done {
+            return Err(Error::invalid(
+                "real_steps",
+                total,
+                format!("must be at least the {done} real steps already taken"),
+            ));
+        }
+        self.config.real_steps = total;
+        Ok(())
+    }
+
+    /// Seconds of wall time spent so far, earlier sessions included.
+    fn wall_s(&self) -> f64 {
+        self.wall_s + self.start.elapsed().as_secs_f64()
     }
 
     /// The current policy.
@@ -266,11 +456,11 @@ impl ContinuousDyna {
         self.logs.push(ContinuousDynaLog {
             iteration: self.logs.len(),
             real_steps: self.data.len(),
-            mean_return: returns.iter().sum::<f64>() / returns.len() as f64,
+            mean_return: crate::stats::mean(&returns),
             heldout_mse,
             imagined_return,
             imagined_steps: self.planner.state.env_steps,
-            wall_s: self.start.elapsed().as_secs_f64(),
+            wall_s: self.wall_s(),
         });
         Ok(self.logs.last().expect("just pushed"))
     }

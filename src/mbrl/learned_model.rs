@@ -37,7 +37,7 @@ use crate::Rng;
 // ANCHOR: transitions
 /// Real transitions `(s, a, r, s')`, with the true env's internal state at `s` (which only the
 /// "perfect model" uses, to restart the simulator there).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Transitions {
     /// Observations `s`.
     pub obs: Vec<Vec<f64>>,
@@ -192,7 +192,7 @@ pub fn record_transitions(
 /// `W = argmin Σ_i ‖y_i − W φ_i‖²` with `φ_i = [s_i, a_i, 1]`, solved by the SVD of the design
 /// matrix `Φ` (rows `φ_iᵀ`), `Wᵀ = Φ⁺ Y`, which is exact up to rounding when the data come from
 /// a linear system and stays defined when `Φ` is rank-deficient.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LinearModel {
     /// `(d + 1) × (d + m + 1)`: rows are `Δs` components then `r`; columns `s`, `a`, 1.
     pub w: DMatrix<f64>,
@@ -287,7 +287,7 @@ impl MlpModelConfig {
 /// `L(θ) = (1/2|B|) Σ_{i∈B} Σ_j ((y_ij − μ_j)/σ_j − f_θ(x̄_i)_j)²`, the negative log-likelihood of
 /// `y ~ N(ŷ, diag σ²)` up to constants. The scalings are recomputed from all the data at every
 /// fit, so they follow the state distribution as the policy improves.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MlpModel {
     /// The network on standardised inputs and targets.
     pub net: Mlp,
@@ -419,7 +419,8 @@ impl ModelClass {
 }
 
 /// A fitted model of either class.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LearnedModel {
     /// Linear least squares.
     Linear(LinearModel),
