@@ -8,8 +8,10 @@
 //!   [1 − ε, 1 + ε] in the direction of its advantage;
 //! - GAE trades bias for variance: with the exact V every λ gives an unbiased gradient, with an
 //!   imperfect V the bias falls to zero as λ → 1 while the variance grows;
-//! - TRPO's GAE path bootstraps truncated episodes, and with λ = 1 on terminated ones it is the
-//!   Monte-Carlo advantage;
+//! - GAE over a batch of episodes (`gae::batch_advantages`, TRPO's GAE path) bootstraps a
+//!   truncated episode from V(final obs) and a terminated one from 0, episode by episode; with
+//!   λ = 1 and no bootstrap an episode's advantage is the Monte-Carlo `G_t − V(s_t)`; TRPO with
+//!   GAE learns CartPole;
 //! - PPO with CleanRL's configuration solves CartPole-v1 (final return ≥ 475) on 3 seeds.
 
 use rand::{RngExt, SeedableRng};
@@ -222,6 +224,86 @@ fn episode_advantages_bootstrap_only_where_asked() {
         let extra = gamma.powi((12 - t) as i32) * 2.0;
         assert!((cut[t] - mc[t] - extra).abs() < 1e-12);
     }
+}
+
+/// `gae::batch_advantages` on a batch of three episodes of a random value network: terminated,
+/// then truncated (in the middle of the batch), then terminated on the time limit's last step
+/// (terminated wins: no future). Compared with the definition written out:
+/// `δ_t = r_t + γ V(s_{t+1}) − V(s_t)` with `V(s_T)` = V(final observation) for the truncated
+/// episode and 0 after termination, and `Â_t = Σ_{l<T−t} (γλ)ˡ δ_{t+l}` summed forwards within
+/// the episode.
+#[test]
+fn batch_advantages_bootstrap_the_truncated_episode_inside_a_batch() {
+    use nalgebra::DMatrix;
+    use rlbook::env::Action;
+    use rlbook::optim::OptimizerKind;
+    use rlbook::pg::gae::batch_advantages;
+    use rlbook::rollout::{EpisodeBatch, Trajectory};
+    use rlbook::value::ValueFunction;
+
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let value = ValueFunction::new(3, &[8], OptimizerKind::Adam, 0.01, &mut rng).unwrap();
+    let mut episode = |len: usize, terminated: bool, truncated: bool| {
+        let mut obs = || {
+            (0..3)
+                .map(|_| rng.random_range(-2.0..2.0))
+                .collect::<Vec<f64>>()
+        };
+        let states: Vec<Vec<f64>> = (0..len).map(|_| obs()).collect();
+        let final_obs = obs();
+        Trajectory {
+            actions: vec![Action::Discrete(0); len],
+            rewards: (0..len).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            log_probs: vec![0.0; len],
+            obs: states,
+            final_obs,
+            terminated,
+            truncated,
+        }
+    };
+    let batch = EpisodeBatch {
+        trajectories: vec![
+            episode(4, true, false),
+            episode(5, false, true),
+            episode(3, true, true),
+        ],
+    };
+    let v = |s: &[f64]| value.predict(&DMatrix::from_column_slice(3, 1, s))[0];
+    let (gamma, lambda) = (0.9, 0.8);
+
+    let mut expected = Vec::new();
+    for traj in &batch.trajectories {
+        let n = traj.len();
+        let next_value = |t: usize| match (t + 1 < n, traj.terminated) {
+            (true, _) => v(&traj.obs[t + 1]),
+            (false, true) => 0.0,
+            (false, false) => v(&traj.final_obs),
+        };
+        let delta: Vec<f64> = (0..n)
+            .map(|t| traj.rewards[t] + gamma * next_value(t) - v(&traj.obs[t]))
+            .collect();
+        for t in 0..n {
+            let mut a = 0.0;
+            let mut weight = 1.0;
+            for d in &delta[t..] {
+                a += weight * d;
+                weight *= gamma * lambda;
+            }
+            expected.push(a);
+        }
+    }
+    let got = batch_advantages(&batch, &value, gamma, lambda);
+    assert_eq!(got.len(), 12);
+    for (t, (g, e)) in got.iter().zip(&expected).enumerate() {
+        assert!((g - e).abs() < 1e-12, "step {t}: {g} vs {e}");
+    }
+    // The bootstrap matters here: the truncated episode's last advantage carries γ V(final obs),
+    // which is far from 0 for this network.
+    let cut = &batch.trajectories[1];
+    let bootstrap = gamma * v(&cut.final_obs);
+    assert!(bootstrap.abs() > 1e-3, "{bootstrap}");
+    let last = got[8];
+    assert!((last - (cut.rewards[4] + bootstrap - v(&cut.obs[4]))).abs() < 1e-12);
 }
 
 /// On a 10-layer finite MDP with the exact gradient known (2000 batches × 10 episodes, common
