@@ -8,7 +8,8 @@
 //! - [`classic`]: CartPole-v1, Pendulum-v1, Acrobot-v1, matched to gymnasium 1.4 step for step;
 //! - [`robots`]: cart-pole, pendulum, acrobot, reacher and hopper simulated with rapier;
 //! - [`tabular`]: finite MDPs with explicit dynamics, where exact answers exist;
-//! - [`TimeLimit`], [`VecEnv`], [`EpisodeStats`]: the wrappers every algorithm uses;
+//! - [`TimeLimit`] (which [`make`] puts around every registered env) and [`VecEnv`] (PPO's batch
+//!   of envs); [`EpisodeStats`], finished episodes' returns and lengths for a loop of your own;
 //! - [`check_env`]: the checker every env passes.
 
 pub mod checker;

@@ -29,7 +29,7 @@ pub enum Cost {
     /// Seconds to a minute or two on two cores: CI regenerates it and compares the bits.
     Light,
     /// Many long training runs (minutes to tens of minutes): made by `rlbook figures NAME` or
-    /// `rlbook figures --heavy`, committed, and not remade by every CI run.
+    /// `rlbook figures --cost heavy`, committed, and not remade by every CI run.
     Heavy,
 }
 
