@@ -124,6 +124,20 @@ impl<E: Env + ?Sized> Wrapper for Box<E> {
     }
 }
 
+/// `Wrapper::Inner`, `inner` and `inner_mut` for a wrapper `W<E>` holding its env in the field
+/// `inner`.
+macro_rules! inner_is_field {
+    () => {
+        type Inner = E;
+        fn inner(&self) -> &E {
+            &self.inner
+        }
+        fn inner_mut(&mut self) -> &mut E {
+            &mut self.inner
+        }
+    };
+}
+
 /// Truncates episodes after `max_steps` steps, like gymnasium's `TimeLimit`.
 ///
 /// `truncated` is set on the step at which the count reaches the limit, and may coincide with
@@ -162,13 +176,7 @@ struct TimeLimitState {
 }
 
 impl<E: Env> Wrapper for TimeLimit<E> {
-    type Inner = E;
-    fn inner(&self) -> &E {
-        &self.inner
-    }
-    fn inner_mut(&mut self) -> &mut E {
-        &mut self.inner
-    }
+    inner_is_field!();
     fn reset_into(this: &mut Self, seed: Option<u64>, obs: &mut [f64]) {
         this.elapsed = 0;
         this.done = false;
@@ -242,13 +250,7 @@ impl<E: Env> RewardShift<E> {
 }
 
 impl<E: Env> Wrapper for RewardShift<E> {
-    type Inner = E;
-    fn inner(&self) -> &E {
-        &self.inner
-    }
-    fn inner_mut(&mut self) -> &mut E {
-        &mut self.inner
-    }
+    inner_is_field!();
     fn step_into(this: &mut Self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         let mut out = this.inner.step_into(action, obs)?;
         out.reward += this.shift;
@@ -313,13 +315,7 @@ impl<E: Env> RecordEpisodeStatistics<E> {
 }
 
 impl<E: Env> Wrapper for RecordEpisodeStatistics<E> {
-    type Inner = E;
-    fn inner(&self) -> &E {
-        &self.inner
-    }
-    fn inner_mut(&mut self) -> &mut E {
-        &mut self.inner
-    }
+    inner_is_field!();
     fn reset_into(this: &mut Self, seed: Option<u64>, obs: &mut [f64]) {
         this.stats.current_return = 0.0;
         this.stats.current_length = 0;
@@ -386,13 +382,7 @@ impl<E: Env> NanGuard<E> {
 }
 
 impl<E: Env> Wrapper for NanGuard<E> {
-    type Inner = E;
-    fn inner(&self) -> &E {
-        &self.inner
-    }
-    fn inner_mut(&mut self) -> &mut E {
-        &mut self.inner
-    }
+    inner_is_field!();
     fn reset_into(this: &mut Self, seed: Option<u64>, obs: &mut [f64]) {
         this.inner.reset_into(seed, obs);
         this.bad_reset = this.non_finite_obs(obs);
