@@ -16,6 +16,7 @@
 //! | Lecture 2 — policy-aware model learning (PAML) on finite MDPs | [`mbrl::paml`] |
 //! | Lecture 2 — Dyna with a learned continuous model, distribution mismatch | [`mbrl::learned_model`], [`mbrl::dyna_continuous`] |
 //! | Lecture 2 — policy-aware model learning on a continuous linear system, REINFORCE planning | [`mbrl::paml_linear`] |
+//! | every per-env hyperparameter (rl-zoo style), what the CLI and the figures start from | [`presets`] |
 //! | the book's figures, one function each, per chapter | [`experiments`] |
 //! | plots, notebook exercises, benchmarks | [`plot`], [`exercises`], [`mod@bench`] |
 
@@ -37,6 +38,7 @@ pub mod optim;
 pub mod pg;
 pub mod plot;
 pub mod policy;
+pub mod presets;
 pub mod render;
 pub mod replay;
 pub mod rollout;

@@ -123,16 +123,37 @@ pub fn linear_anneal(lr0: f64, iteration: usize, total: usize) -> f64 {
 /// Which first-order method an algorithm uses, by name in a configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum OptimizerKind {
     /// [`Sgd`].
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "stochastic gradient descent, θ ← θ − α g")
+    )]
     Sgd,
     /// [`Adam`].
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Adam: steps scaled by running moments of g")
+    )]
     Adam,
 }
 
-impl OptimizerKind {
+impl std::fmt::Display for OptimizerKind {
+    /// `sgd` or `adam`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            OptimizerKind::Sgd => "sgd",
+            OptimizerKind::Adam => "adam",
+        })
+    }
+}
+
+impl std::str::FromStr for OptimizerKind {
+    type Err = crate::error::Error;
+
     /// Parses `sgd` or `adam`.
-    pub fn parse(name: &str) -> Result<Self> {
+    fn from_str(name: &str) -> Result<Self> {
         match name {
             "sgd" => Ok(OptimizerKind::Sgd),
             "adam" => Ok(OptimizerKind::Adam),

@@ -151,7 +151,7 @@ fn every_accepted_trpo_step_respects_the_trust_region() {
     for env in ["cartpole", "pendulum"] {
         let config = ReinforceConfig {
             iterations: 12,
-            ..ReinforceConfig::trpo(env)
+            ..rlbook::presets::trpo(env)
         };
         let max_kl = match config.update {
             rlbook::pg::reinforce::UpdateRule::TrustRegion(c) => c.max_kl,
@@ -207,7 +207,7 @@ fn trpo_solves_cartpole() {
         .map(|&seed| {
             let mut agent = Reinforce::new(&ReinforceConfig {
                 seed,
-                ..ReinforceConfig::trpo("cartpole")
+                ..rlbook::presets::trpo("cartpole")
             })
             .unwrap();
             while !agent.is_done() {

@@ -271,7 +271,7 @@ fn trpo_with_gae_learns_and_validates_lambda() {
     let config = ReinforceConfig {
         gae_lambda: Some(0.97),
         iterations: 25,
-        ..ReinforceConfig::trpo("cartpole")
+        ..rlbook::presets::trpo("cartpole")
     };
     let run = train(&config, &mut |_| {}).unwrap();
     let last: f64 = run
@@ -285,7 +285,7 @@ fn trpo_with_gae_learns_and_validates_lambda() {
     assert!(last > 60.0, "TRPO + GAE after 25 updates: {last}");
     let bad = ReinforceConfig {
         gae_lambda: Some(1.5),
-        ..ReinforceConfig::trpo("cartpole")
+        ..rlbook::presets::trpo("cartpole")
     };
     let err = train(&bad, &mut |_| {}).unwrap_err().to_string();
     assert!(err.starts_with("gae_lambda = 1.5"), "{err}");

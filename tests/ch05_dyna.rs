@@ -447,7 +447,7 @@ use rlbook::pg::reinforce::Reinforce;
 fn initial_policy(env: &str, seed: u64) -> rlbook::policy::MlpPolicy {
     let config = rlbook::pg::reinforce::ReinforceConfig {
         seed,
-        ..ContinuousDynaConfig::planner_for(env)
+        ..rlbook::presets::dyna_planner(env)
     };
     Reinforce::with_env(&config, rlbook::env::make(env).unwrap())
         .unwrap()
@@ -707,7 +707,7 @@ fn dyna_with_the_mlp_model_beats_model_free_trpo_at_equal_real_steps() {
 
 #[test]
 fn continuous_dyna_rejects_bad_settings() {
-    let base = ContinuousDynaConfig::new("pendulum", DynaModel::Learned(ModelClass::Linear));
+    let base = rlbook::presets::dyna("pendulum", DynaModel::Learned(ModelClass::Linear));
     let bad = [
         ContinuousDynaConfig {
             horizon: 0,
@@ -733,6 +733,6 @@ fn continuous_dyna_rejects_bad_settings() {
     for c in bad {
         assert!(ContinuousDyna::new(&c).is_err(), "accepted {c:?}");
     }
-    assert!(DynaModel::parse("gp").is_err());
-    assert_eq!(DynaModel::parse("true").unwrap(), DynaModel::True);
+    assert!("gp".parse::<DynaModel>().is_err());
+    assert_eq!("true".parse::<DynaModel>().unwrap(), DynaModel::True);
 }

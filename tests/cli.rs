@@ -262,7 +262,7 @@ fn bad_arguments_give_one_clear_line() {
             &["train", "reinforce", "--iters", "ten"],
             "invalid value 'ten'",
         ),
-        (&["train", "sarsa"], "invalid value 'sarsa'"),
+        (&["train", "sarsa"], "unrecognized subcommand 'sarsa'"),
         (&["train", "reinforce", "--bogus"], "unexpected argument"),
         (&["frobnicate"], "unrecognized subcommand"),
         (
@@ -485,8 +485,6 @@ fn train_ppo_writes_its_diagnostics() {
         1 + 3,
         "1536 steps = 3 updates of 4 × 128"
     );
-    let o = rlbook(&["train", "ppo", "--resume", out.to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("PPO runs cannot be resumed"));
     let _ = std::fs::remove_dir_all(out);
 }
 
@@ -551,7 +549,11 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
     assert!(stderr(&o).contains("--horizon"), "{}", stderr(&o));
     let o = rlbook(&["train", "dyna", "--reward", "learned"]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("known or model"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("[possible values: model, known]"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -588,7 +590,10 @@ fn train_paml_linear() {
     // One-line refusals naming the flag or the value.
     for (args, names) in [
         (vec!["--kappa", "0.1"], "--kappa"),
-        (vec!["--model", "linear"], "mle, vaml or paml"),
+        (
+            vec!["--model", "linear"],
+            "[possible values: mle, vaml, paml]",
+        ),
         (vec!["--iters", "0"], "iterations"),
     ] {
         let o = rlbook(&[&["train", "paml-linear"][..], &args[..]].concat());
@@ -599,4 +604,209 @@ fn train_paml_linear() {
             "{err}"
         );
     }
+}
+
+/// Asserts a refusal: non-zero exit, exactly one line on stderr naming `needle`, no panic.
+fn assert_refused(args: &[&str], needle: &str) {
+    let o = rlbook(args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} should fail");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: one line, got {err:?}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: {err:?} should mention {needle:?}"
+    );
+}
+
+#[test]
+fn each_algorithm_takes_only_its_own_flags() {
+    for (args, needle) in [
+        (&["train", "ppo", "--estimator", "rtg"][..], "'--estimator'"),
+        (&["train", "reinforce", "--max-kl", "0.1"], "'--max-kl'"),
+        (&["train", "dyna", "--kappa", "0.1"], "'--kappa'"),
+        (&["train", "trpo", "--horizon", "5"], "'--horizon'"),
+        (&["train", "itervaml", "--env", "cartpole"], "'--env'"),
+        (&["train", "paml", "--episodes", "3"], "'--episodes'"),
+        (
+            &["train", "dyna-q", "--checkpoint-every", "5"],
+            "'--checkpoint-every'",
+        ),
+        (
+            &["train", "paml-linear", "--resume", "runs/x"],
+            "'--resume'",
+        ),
+        (&["train", "itervaml", "--stop-at", "10"], "'--stop-at'"),
+    ] {
+        assert_refused(args, needle);
+    }
+}
+
+#[test]
+fn categorical_flags_list_their_choices() {
+    for (args, needle) in [
+        (
+            &["train", "reinforce", "--estimator", "foo"][..],
+            "[possible values: total, mean-baseline, optimal-baseline, rtg, rtg-time-baseline, baseline, advantage]",
+        ),
+        (
+            &["train", "npg", "--optimizer", "rmsprop"],
+            "[possible values: sgd, adam]",
+        ),
+        (
+            &["train", "dyna-q", "--model", "gp"],
+            "[possible values: mle, last-seen]",
+        ),
+        (
+            &["train", "dyna", "--model", "gp"],
+            "[possible values: linear, mlp, true]",
+        ),
+        (&["train", "ppo", "--norm-obs", "maybe"], "invalid value 'maybe'"),
+    ] {
+        assert_refused(args, needle);
+    }
+    // The choices are the names the library parses.
+    let o = rlbook(&["train", "reinforce", "--help"]);
+    assert!(o.status.success());
+    assert!(stdout(&o).contains("rtg-time-baseline"), "{}", stdout(&o));
+}
+
+#[test]
+fn ppo_help_lists_only_ppo_flags() {
+    let o = rlbook(&["train", "ppo", "--help"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    for flag in [
+        "--steps",
+        "--lr",
+        "--gamma",
+        "--gae-lambda",
+        "--hidden",
+        "--num-envs",
+        "--num-steps",
+        "--num-minibatches",
+        "--update-epochs",
+        "--clip-coef",
+        "--ent-coef",
+        "--vf-coef",
+        "--max-grad-norm",
+        "--target-kl",
+        "--norm-obs",
+        "--seed",
+        "--out",
+    ] {
+        assert!(text.contains(flag), "ppo --help lists {flag}: {text}");
+    }
+    for flag in [
+        "--estimator",
+        "--max-kl",
+        "--kappa",
+        "--iters",
+        "--episodes",
+    ] {
+        assert!(!text.contains(flag), "ppo --help does not list {flag}");
+    }
+}
+
+#[test]
+fn resume_refuses_configuration_flags_and_other_algorithms() {
+    for (args, needle) in [
+        (
+            &["train", "trpo", "--resume", "runs/none", "--lr", "0.1"][..],
+            "--lr = given with --resume",
+        ),
+        (
+            &["train", "reinforce", "--resume", "runs/none", "--seed", "2"],
+            "--seed = given with --resume",
+        ),
+        (
+            &["train", "npg", "--resume", "runs/none", "--max-kl", "0.1"],
+            "--max-kl = given with --resume",
+        ),
+    ] {
+        assert_refused(args, needle);
+    }
+    let out = temp_dir("resume-other");
+    let o = rlbook(&[
+        "train",
+        "npg",
+        "--iters",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_refused(
+        &["train", "trpo", "--resume", out.to_str().unwrap()],
+        "algorithm = trpo: the run to resume is a npg run",
+    );
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// metrics.csv without its last column (wall_s).
+fn metrics_without_wall_time(dir: &std::path::Path) -> Vec<String> {
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.ends_with(",wall_s"), "{header}");
+    csv.lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+/// The checkpoint's saved policy, as JSON.
+fn saved_policy(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let state = &json["state"];
+    state
+        .get("policy")
+        .cloned()
+        .unwrap_or_else(|| panic!("checkpoint.json has a policy: {text:.300}"))
+}
+
+/// A run paused with `--stop-at` and resumed equals the same run made in one go: metrics.csv
+/// (all columns but wall_s) and the final policy, bitwise.
+fn assert_pause_and_resume_is_bitwise(algorithm: &str, args: &[&str], stop_at: &str) {
+    let whole = temp_dir(&format!("{algorithm}-whole"));
+    let paused = temp_dir(&format!("{algorithm}-paused"));
+    let train = |extra: &[&str]| {
+        let o = rlbook(&[&["train", algorithm][..], args, extra].concat());
+        assert!(o.status.success(), "{algorithm} {extra:?}: {}", stderr(&o));
+        stdout(&o)
+    };
+    train(&["--out", whole.to_str().unwrap()]);
+    let text = train(&["--stop-at", stop_at, "--out", paused.to_str().unwrap()]);
+    assert!(text.contains("paused at"), "{text}");
+    let half = metrics_without_wall_time(&paused).len();
+    let full = metrics_without_wall_time(&whole).len();
+    assert!(
+        1 < half && half < full,
+        "paused after {half} of {full} rows"
+    );
+    train_resume(algorithm, &paused);
+    assert_eq!(
+        metrics_without_wall_time(&whole),
+        metrics_without_wall_time(&paused)
+    );
+    assert_eq!(saved_policy(&whole), saved_policy(&paused));
+    let _ = std::fs::remove_dir_all(whole);
+    let _ = std::fs::remove_dir_all(paused);
+}
+
+fn train_resume(algorithm: &str, dir: &std::path::Path) {
+    let o = rlbook(&["train", algorithm, "--resume", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "resume {algorithm}: {}", stderr(&o));
+}
+
+#[test]
+fn trpo_paused_and_resumed_equals_one_run() {
+    assert_pause_and_resume_is_bitwise(
+        "trpo",
+        &["--env", "cartpole", "--steps", "3000", "--seed", "3"],
+        "1500",
+    );
 }

@@ -92,7 +92,7 @@ fn config_cases() -> Vec<(&'static str, ReinforceConfig, &'static str)> {
             "GAE lambda above 1",
             ReinforceConfig {
                 gae_lambda: Some(1.2),
-                ..ReinforceConfig::trpo("cartpole")
+                ..rlbook::presets::trpo("cartpole")
             },
             "gae_lambda = 1.2: must be in [0, 1]",
         ),
@@ -386,7 +386,7 @@ fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
         ),
         (
             v(&["train", "dyna-q", "--model", "gp"]),
-            "model = gp: must be one of mle, last-seen",
+            "invalid value 'gp' for '--model <MODEL>' [possible values: mle, last-seen]",
         ),
         (v(&["train", "dyna-q", "--kappa", "-1"]), "kappa = -1"),
         (v(&["train", "dyna-q", "--episodes", "0"]), "episodes = 0"),
@@ -396,15 +396,15 @@ fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
         ),
         (
             v(&["train", "dyna-q", "--hidden", "4"]),
-            "--hidden = given: does not apply to dyna-q",
+            "unexpected argument '--hidden'",
         ),
         (
             v(&["train", "dyna-q", "--resume", dir]),
-            "Dyna-Q runs cannot be resumed",
+            "unexpected argument '--resume'",
         ),
         (
             v(&["train", "reinforce", "--planning-steps", "5"]),
-            "--planning-steps = given",
+            "unexpected argument '--planning-steps'",
         ),
         (v(&["train", "dyna-q", "--env", "maze"]), "env = maze"),
     ]

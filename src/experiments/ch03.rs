@@ -311,13 +311,16 @@ pub fn method_configs(env: &str, env_steps: usize) -> Vec<(String, ReinforceConf
     vec![
         (
             "vanilla PG (Adam)".to_string(),
-            budget(ReinforceConfig::vanilla_pg(env)),
+            budget(crate::presets::vanilla_pg(env)),
         ),
         (
             "NPG (KL-sized step)".to_string(),
-            budget(ReinforceConfig::npg(env)),
+            budget(crate::presets::npg(env)),
         ),
-        ("TRPO".to_string(), budget(ReinforceConfig::trpo(env))),
+        (
+            "TRPO".to_string(),
+            budget(crate::presets::trpo_chapter3(env)),
+        ),
     ]
 }
 

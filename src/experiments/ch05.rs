@@ -342,9 +342,9 @@ pub struct DynaPgRun {
 /// Episodes of the final evaluation.
 pub const DYNA_EVAL_EPISODES: usize = 10;
 
-/// Runs learner `model` (`None`: model-free TRPO, [`ContinuousDynaConfig::planner_for`] on the
+/// Runs learner `model` (`None`: model-free TRPO, [`crate::presets::dyna_planner`] on the
 /// real env) on `env` for `real_steps` real steps with seed `seed`; the Dyna learners use
-/// [`ContinuousDynaConfig::new`] otherwise.
+/// [`crate::presets::dyna`] otherwise.
 pub fn dyna_pg_run(
     env: &str,
     model: Option<DynaModel>,
@@ -356,7 +356,7 @@ pub fn dyna_pg_run(
             let config = crate::pg::reinforce::ReinforceConfig {
                 seed,
                 max_env_steps: Some(real_steps),
-                ..ContinuousDynaConfig::planner_for(env)
+                ..crate::presets::dyna_planner(env)
             };
             let mut agent = Reinforce::new(&config)?;
             while !agent.is_done() {
@@ -377,7 +377,7 @@ pub fn dyna_pg_run(
             let config = ContinuousDynaConfig {
                 seed,
                 real_steps,
-                ..ContinuousDynaConfig::new(env, model)
+                ..crate::presets::dyna(env, model)
             };
             let dyna = train_continuous_dyna(&config, &mut |_| {})?;
             let x = dyna.logs.iter().map(|l| l.real_steps as f64).collect();
@@ -529,7 +529,7 @@ pub fn model_mismatch(env: &str, seeds: &[u64], k_max: usize) -> Result<Mismatch
             let planner = Reinforce::with_env(
                 &crate::pg::reinforce::ReinforceConfig {
                     seed,
-                    ..ContinuousDynaConfig::planner_for(env)
+                    ..crate::presets::dyna_planner(env)
                 },
                 crate::env::make(env)?,
             )?;

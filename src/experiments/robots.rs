@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::pg::ppo::{self, PpoConfig, TrainedPolicy};
 use crate::pg::reinforce::{Reinforce, ReinforceConfig};
 use crate::plot::{learning_curves, Curve, Figure};
+use crate::presets;
 use crate::rollout::Evaluation;
 
 /// The training seeds of every robot and algorithm.
@@ -81,56 +82,23 @@ pub struct RobotTask {
 }
 
 // ANCHOR: robot_tasks
-/// The robots, in the chapter's order. PPO uses [`PpoConfig::for_env`] (what `rlbook train ppo
-/// --env NAME` uses); TRPO is chapter 3's ([`ReinforceConfig::trpo`]: δ = 0.01, 32-unit networks,
-/// γ = 0.99; on the pendulum γ = 0.9 and δ = 0.02; on the hopper γ = 0.995) with GAE(0.97)
-/// advantages, a step budget and as many episodes per batch as the task needs.
+/// The robots, in the chapter's order, each with its targets and both learners' presets:
+/// [`presets::ppo`] (what `rlbook train ppo --env NAME` uses) and [`presets::trpo`] (what
+/// `rlbook train trpo --env NAME` uses: chapter 3's TRPO with GAE(0.97) advantages, a step
+/// budget and as many episodes per batch as the task needs).
 pub fn tasks() -> Vec<RobotTask> {
-    let trpo = |env: &str, env_steps: usize, episodes: usize| ReinforceConfig {
-        iterations: usize::MAX,
-        max_env_steps: Some(env_steps),
-        episodes_per_batch: episodes,
-        gae_lambda: Some(0.97),
-        ..ReinforceConfig::trpo(env)
+    let task = |env: &'static str, target: Target| RobotTask {
+        env,
+        ppo: presets::ppo(env),
+        trpo: presets::trpo(env),
+        target,
     };
     vec![
-        RobotTask {
-            env: "robot-cartpole",
-            ppo: PpoConfig::for_env("robot-cartpole"),
-            trpo: trpo("robot-cartpole", 100_000, 10),
-            target: Target::MeanReturn(475.0),
-        },
-        RobotTask {
-            env: "robot-pendulum",
-            ppo: PpoConfig::for_env("robot-pendulum"),
-            trpo: trpo("robot-pendulum", 400_000, 20),
-            target: Target::EndsUpright(0.2),
-        },
-        RobotTask {
-            env: "robot-acrobot",
-            ppo: PpoConfig::for_env("robot-acrobot"),
-            trpo: trpo("robot-acrobot", 100_000, 10),
-            target: Target::ReachesGoal(150.0),
-        },
-        RobotTask {
-            env: "robot-reacher",
-            ppo: PpoConfig::for_env("robot-reacher"),
-            // Many small batches: with 100 episodes per batch (5000 steps) TRPO stalls near half the
-            // random policy's distance; 20 episodes give 5× the updates for the same samples.
-            trpo: trpo("robot-reacher", 2_000_000, 20),
-            target: Target::FinalDistanceBelow(0.25),
-        },
-        RobotTask {
-            env: "robot-hopper",
-            ppo: PpoConfig::for_env("robot-hopper"),
-            // γ = 0.995 for both learners, as PPO's (see `PpoConfig::for_env`): under 0.99
-            // TRPO's seed 3 fell after 388 steps on average; under 0.995 it stays up for all 1000.
-            trpo: ReinforceConfig {
-                gamma: 0.995,
-                ..trpo("robot-hopper", 1_000_000, 20)
-            },
-            target: Target::StaysUp(0.5),
-        },
+        task("robot-cartpole", Target::MeanReturn(475.0)),
+        task("robot-pendulum", Target::EndsUpright(0.2)),
+        task("robot-acrobot", Target::ReachesGoal(150.0)),
+        task("robot-reacher", Target::FinalDistanceBelow(0.25)),
+        task("robot-hopper", Target::StaysUp(0.5)),
     ]
 }
 // ANCHOR_END: robot_tasks

@@ -206,16 +206,30 @@ impl TabularModel for LastSeenModel {
 /// Which model Dyna learns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ModelKind {
     /// [`MleModel`]: counts → `P̂(x'|x,a)`, mean reward (the lecture's).
     Mle,
     /// [`LastSeenModel`]: the last outcome seen (Sutton & Barto's, for the mazes).
+    #[cfg_attr(feature = "cli", value(alias = "last_seen"))]
     LastSeen,
 }
 
-impl ModelKind {
+impl std::fmt::Display for ModelKind {
+    /// `mle` or `last-seen`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ModelKind::Mle => "mle",
+            ModelKind::LastSeen => "last-seen",
+        })
+    }
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = Error;
+
     /// Parses `mle` or `last-seen`.
-    pub fn parse(name: &str) -> Result<Self> {
+    fn from_str(name: &str) -> Result<Self> {
         match name {
             "mle" => Ok(ModelKind::Mle),
             "last-seen" | "last_seen" => Ok(ModelKind::LastSeen),
@@ -226,7 +240,9 @@ impl ModelKind {
             )),
         }
     }
+}
 
+impl ModelKind {
     /// An empty model of this kind.
     pub fn build(self, n_states: usize, n_actions: usize) -> Box<dyn TabularModel> {
         match self {

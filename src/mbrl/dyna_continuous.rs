@@ -52,15 +52,47 @@ impl DynaModel {
             DynaModel::True => "true",
         }
     }
+}
+
+impl std::fmt::Display for DynaModel {
+    /// [`DynaModel::name`].
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for DynaModel {
+    type Err = Error;
 
     /// Parses `linear`, `mlp` or `true`.
-    pub fn parse(name: &str) -> Result<Self> {
+    fn from_str(name: &str) -> Result<Self> {
         match name {
             "linear" => Ok(DynaModel::Learned(ModelClass::Linear)),
             "mlp" => Ok(DynaModel::Learned(ModelClass::Mlp)),
             "true" => Ok(DynaModel::True),
             _ => Err(Error::invalid("model", name, "must be linear, mlp or true")),
         }
+    }
+}
+
+/// On the command line the model is one flat choice: `linear`, `mlp` or `true`.
+#[cfg(feature = "cli")]
+impl clap::ValueEnum for DynaModel {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[
+            DynaModel::Learned(ModelClass::Linear),
+            DynaModel::Learned(ModelClass::Mlp),
+            DynaModel::True,
+        ]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        let help = match self {
+            DynaModel::Learned(ModelClass::Linear) => "a linear model on [s, a, 1], least squares",
+            DynaModel::Learned(ModelClass::Mlp) => "an MLP trained by MSE (the Gaussian MLE)",
+            DynaModel::True => "the true simulator restarted at visited states",
+        };
+        Some(clap::builder::PossibleValue::new(self.name()).help(help))
     }
 }
 
@@ -90,36 +122,6 @@ pub struct ContinuousDynaConfig {
 }
 
 impl ContinuousDynaConfig {
-    /// The chapter's settings on `env` with `model`: 10 000 real steps in batches of 2 episodes,
-    /// 10 TRPO updates per batch on 10 imagined episodes of 50 steps, the known reward, and
-    /// the planner [`ContinuousDynaConfig::planner_for`].
-    pub fn new(env: &str, model: DynaModel) -> Self {
-        ContinuousDynaConfig {
-            env: env.to_string(),
-            model,
-            seed: 1,
-            real_steps: 10_000,
-            real_episodes: 2,
-            planner_updates: 10,
-            horizon: 50,
-            reward: RewardSource::Known,
-            mlp: MlpModelConfig::default(),
-            planner: Self::planner_for(env),
-        }
-    }
-
-    /// Chapter 3's TRPO on `env` ([`ReinforceConfig::trpo`], which gives the rapier pendulum
-    /// Pendulum-v1's settings, γ = 0.9 and δ = 0.02) with GAE(γ, 0.95) advantages, which
-    /// bootstrap the value of the state where an imagined episode is cut; the model-free
-    /// baseline runs the same config on the real env.
-    pub fn planner_for(env: &str) -> ReinforceConfig {
-        ReinforceConfig {
-            iterations: usize::MAX,
-            gae_lambda: Some(0.95),
-            ..ReinforceConfig::trpo(env)
-        }
-    }
-
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         check_at_least("real_steps", self.real_steps, 1)?;

@@ -505,6 +505,7 @@ pub fn known_reward(name: &str) -> Option<RewardFn> {
 /// Where an imagined step's reward comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum RewardSource {
     /// The model's own reward head `r̂(s, a)`.
     Model,
@@ -519,6 +520,26 @@ impl RewardSource {
         match self {
             RewardSource::Model => "model",
             RewardSource::Known => "known",
+        }
+    }
+}
+
+impl std::fmt::Display for RewardSource {
+    /// [`RewardSource::name`].
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RewardSource {
+    type Err = Error;
+
+    /// Parses `model` or `known`.
+    fn from_str(name: &str) -> Result<Self> {
+        match name {
+            "model" => Ok(RewardSource::Model),
+            "known" => Ok(RewardSource::Known),
+            other => Err(Error::invalid("reward", other, "must be known or model")),
         }
     }
 }

@@ -797,6 +797,7 @@ pub fn paml_loss(
 /// How the closed loop fits its model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ModelFit {
     /// Maximum likelihood on all real transitions so far.
     Mle,
@@ -820,9 +821,24 @@ impl ModelFit {
             ModelFit::Paml => "PAML",
         }
     }
+}
 
-    /// `mle`, `vaml` or `paml` (any case).
-    pub fn parse(name: &str) -> Result<Self> {
+impl std::fmt::Display for ModelFit {
+    /// `mle`, `vaml` or `paml`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ModelFit::Mle => "mle",
+            ModelFit::Vaml => "vaml",
+            ModelFit::Paml => "paml",
+        })
+    }
+}
+
+impl std::str::FromStr for ModelFit {
+    type Err = Error;
+
+    /// Parses `mle`, `vaml` or `paml` (any case).
+    fn from_str(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "mle" => Ok(ModelFit::Mle),
             "vaml" => Ok(ModelFit::Vaml),

@@ -37,18 +37,23 @@ use crate::value::ValueFunction;
 /// Which weight multiplies each score `∇log π(a_t|s_t)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Estimator {
     /// The whole trajectory's return at every step (vanilla REINFORCE).
+    #[cfg_attr(feature = "cli", value(name = "total"))]
     TotalReturn,
     /// The return minus the other trajectories' mean return.
     MeanBaseline,
     /// The return minus the variance-minimizing constant `b* = E[‖g‖²R]/E[‖g‖²]`.
     OptimalBaseline,
     /// The discounted rewards from `t` on (causality).
+    #[cfg_attr(feature = "cli", value(name = "rtg"))]
     RewardToGo,
     /// Reward-to-go minus the other trajectories' mean reward-to-go at the same `t`.
+    #[cfg_attr(feature = "cli", value(name = "rtg-time-baseline"))]
     TimeBaseline,
     /// Reward-to-go minus `γᵗ V_φ(s_t)`, a learned state-value baseline.
+    #[cfg_attr(feature = "cli", value(name = "baseline"))]
     ValueBaseline,
     /// The advantage estimate `G_t − V_φ(s_t)` without the factor `γᵗ`: what practical
     /// implementations (TRPO, PPO) weight by. Identical to `ValueBaseline` for `γ = 1`; for
@@ -82,8 +87,24 @@ impl Estimator {
         }
     }
 
-    /// Parses a [`Estimator::name`].
-    pub fn parse(name: &str) -> Result<Self> {
+    /// True if the weights need a value function.
+    pub fn needs_value(self) -> bool {
+        matches!(self, Estimator::ValueBaseline | Estimator::Advantage)
+    }
+}
+
+impl std::fmt::Display for Estimator {
+    /// [`Estimator::name`].
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Estimator {
+    type Err = Error;
+
+    /// Parses an [`Estimator::name`].
+    fn from_str(name: &str) -> Result<Self> {
         Estimator::ALL
             .into_iter()
             .find(|e| e.name() == name)
@@ -95,11 +116,6 @@ impl Estimator {
                     format!("must be one of {}", names.join(", ")),
                 )
             })
-    }
-
-    /// True if the weights need a value function.
-    pub fn needs_value(self) -> bool {
-        matches!(self, Estimator::ValueBaseline | Estimator::Advantage)
     }
 }
 

@@ -159,54 +159,6 @@ impl PpoConfig {
         }
     }
 
-    /// The settings `rlbook train ppo --env NAME` starts from: [`PpoConfig::pendulum`] for the
-    /// pendulums (classic and rapier), [`PpoConfig::mujoco`] for the rapier reacher and hopper
-    /// (on the hopper with γ = 0.995), and CleanRL's discrete-action defaults otherwise (without
-    /// the entropy bonus on the rapier cart-pole); the budgets are the ones the book's results use
-    /// (see `experiments::robots`).
-    pub fn for_env(env: &str) -> Self {
-        let id = crate::env::make(env).map(|e| e.id().to_string());
-        match id.as_deref().unwrap_or(env) {
-            "Pendulum-v1" => PpoConfig::pendulum(),
-            // At 200k steps one seed in three still lets the rod fall in some evaluation episodes.
-            "RapierPendulum-v0" => PpoConfig {
-                env: env.into(),
-                total_steps: 300_000,
-                ..PpoConfig::pendulum()
-            },
-            // With CleanRL's entropy bonus of 0.01, one of the book's three seeds balances for
-            // 500 steps and then collapses to ~170 around 320k steps; without it (SB3's and
-            // rl-zoo's default), all three hold 500 to the end.
-            "RapierCartPole-v0" => PpoConfig {
-                env: env.into(),
-                ent_coef: 0.0,
-                ..PpoConfig::default()
-            },
-            "RapierCartPoleContinuous-v0" => PpoConfig {
-                env: env.into(),
-                ..PpoConfig::pendulum()
-            },
-            "RapierReacher-v0" => PpoConfig {
-                total_steps: 300_000,
-                ..PpoConfig::mujoco(env)
-            },
-            // CleanRL's 1M steps, with γ = 0.995. Under γ = 0.99 (a horizon of ~100 steps,
-            // 0.8 s) a fall hundreds of steps later costs little against speed now: seed 2's
-            // policy fell after 272 steps on average. γ = 0.999 (the episode's 1000 steps) makes
-            // standing still the safest policy (seed 2: 1000 steps, −0.1 m); 0.997 shuffles
-            // (1000 steps, 2.5 m); 0.995 hops (724 steps, 12.3 m). Twice the budget at γ = 0.99
-            // made the deterministic policies fall sooner, not later.
-            "RapierHopper-v0" => PpoConfig {
-                gamma: 0.995,
-                ..PpoConfig::mujoco(env)
-            },
-            _ => PpoConfig {
-                env: env.into(),
-                ..PpoConfig::default()
-            },
-        }
-    }
-
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         check_at_least("num_envs", self.num_envs, 1)?;

@@ -131,60 +131,6 @@ impl Default for ReinforceConfig {
 // ANCHOR_END: config_default
 
 impl ReinforceConfig {
-    /// The chapter-3 settings shared by vanilla PG, NPG and TRPO on `env`: advantages
-    /// `G_t − V(s_t)` from a learned value function, 10 episodes per update, 32-unit networks,
-    /// `γ = 0.99` and δ = 0.01 — except on Pendulum (classic or rapier), whose dense reward over 200-step episodes
-    /// makes Monte-Carlo advantages very noisy at `γ = 0.99`: there `γ = 0.9` (a shorter horizon:
-    /// less variance for some bias, the trade chapter 4's GAE makes with λ) and δ = 0.02.
-    fn second_order(env: &str, mut update: UpdateRule) -> Self {
-        // The rapier pendulum is Pendulum-v1's task (same reward, limits and episode length).
-        let pendulum = [
-            "pendulum",
-            "Pendulum-v1",
-            "robot-pendulum",
-            "RapierPendulum-v0",
-        ]
-        .iter()
-        .any(|p| env.eq_ignore_ascii_case(p));
-        if pendulum {
-            match &mut update {
-                UpdateRule::TrustRegion(c) => c.max_kl = 0.02,
-                UpdateRule::Natural(c) => c.step = crate::pg::npg::NaturalStep::Kl { max_kl: 0.02 },
-                UpdateRule::Gradient => {}
-            }
-        }
-        ReinforceConfig {
-            env: env.to_string(),
-            iterations: 50,
-            episodes_per_batch: 10,
-            estimator: Estimator::Advantage,
-            update,
-            gamma: if pendulum { 0.9 } else { 0.99 },
-            hidden: vec![32],
-            value_hidden: vec![32],
-            value_learning_rate: 0.01,
-            value_iterations: 20,
-            ..ReinforceConfig::default()
-        }
-    }
-
-    /// TRPO's defaults: δ = 0.01 (0.02 on Pendulum), 10 CG iterations, damping 0.1, β = 0.8,
-    /// 10 backtracks.
-    pub fn trpo(env: &str) -> Self {
-        Self::second_order(env, UpdateRule::TrustRegion(TrustRegionConfig::default()))
-    }
-
-    /// The natural policy gradient with the KL-sized step `√(2δ / xᵀFx)` (δ = 0.01), no line
-    /// search.
-    pub fn npg(env: &str) -> Self {
-        Self::second_order(env, UpdateRule::Natural(NaturalConfig::default()))
-    }
-
-    /// Vanilla policy gradient on the same advantages (Adam, α = 0.01): the chapter-3 baseline.
-    pub fn vanilla_pg(env: &str) -> Self {
-        Self::second_order(env, UpdateRule::Gradient)
-    }
-
     /// Checks every field; the error names the field, the value and what is allowed.
     pub fn validate(&self) -> Result<()> {
         check_at_least("iterations", self.iterations, 1)?;

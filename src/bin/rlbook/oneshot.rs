@@ -1,0 +1,250 @@
+//! The model-based algorithms on finite and linear systems, whose runs go start to end in one
+//! command: Dyna-Q, IterVAML, PAML, PAML on the linear system.
+
+use clap::Args;
+use rlbook::mbrl::dyna::{DynaConfig, ModelKind};
+use rlbook::mbrl::paml_linear::{closed_loop, ModelFit, PamlLinearConfig};
+use rlbook::runlog::write_run;
+
+use crate::driver::progress_bar;
+use crate::train::Common;
+use crate::CliResult;
+
+/// `rlbook train dyna-q`: Sutton & Barto's Figure 8.2 settings by default.
+#[derive(Args)]
+pub struct DynaQArgs {
+    /// A tabular env: dyna-maze, blocking-maze or shortcut-maze [default: dyna-maze].
+    #[arg(long)]
+    env: Option<String>,
+    /// Episodes to play [default: 50].
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Planning updates p per real step [default: 5].
+    #[arg(long)]
+    planning_steps: Option<usize>,
+    /// The TD step size α [default: 0.1].
+    #[arg(long, allow_hyphen_values = true)]
+    lr: Option<f64>,
+    /// Discount γ [default: 0.95].
+    #[arg(long, allow_hyphen_values = true)]
+    gamma: Option<f64>,
+    /// ε of the ε-greedy policy [default: 0.1].
+    #[arg(long, allow_hyphen_values = true)]
+    epsilon: Option<f64>,
+    /// The learned model [default: mle].
+    #[arg(long, value_enum)]
+    model: Option<ModelKind>,
+    /// Dyna-Q+: the exploration bonus weight κ in r + κ√τ [default: 0, plain Dyna-Q].
+    #[arg(long, allow_hyphen_values = true)]
+    kappa: Option<f64>,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// Tabular Dyna-Q (Dyna-Q+ with `--kappa`). Writes metrics.csv (one row per episode) and
+/// summary.json.
+pub fn train_dyna_q(args: &DynaQArgs) -> CliResult {
+    let d = DynaConfig::default();
+    let config = DynaConfig {
+        env: args.env.clone().unwrap_or(d.env),
+        seed: args.common.seed.unwrap_or(d.seed),
+        episodes: args.episodes.unwrap_or(d.episodes),
+        gamma: args.gamma.unwrap_or(d.gamma),
+        alpha: args.lr.unwrap_or(d.alpha),
+        epsilon: args.epsilon.unwrap_or(d.epsilon),
+        planning_steps: args.planning_steps.unwrap_or(d.planning_steps),
+        model: args.model.unwrap_or(d.model),
+        kappa: args.kappa.unwrap_or(d.kappa),
+    };
+    config.validate()?;
+    let out = args.common.out_dir();
+    let started = std::time::Instant::now();
+    let bar = progress_bar(config.episodes as u64);
+    let run = rlbook::mbrl::dyna::train(&config, &mut |log| {
+        bar.set_position(log.episode as u64 + 1);
+        bar.set_message(format!("{} steps", log.length));
+    })?;
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let (episode_return, env_steps, length) = run.logs.last().map_or((f64::NAN, 0, 0), |l| {
+        (l.episode_return, l.env_steps, l.length)
+    });
+    write_run(
+        &out,
+        config.algorithm(),
+        &run.logs,
+        &run.config,
+        episode_return,
+        env_steps,
+        wall_s,
+    )?;
+    println!(
+        "{} on {}: last episode {length} steps after {} episodes ({env_steps} env steps) in \
+         {wall_s:.1} s -> {}",
+        config.algorithm(),
+        config.env,
+        run.logs.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// `rlbook train itervaml`.
+#[derive(Args)]
+pub struct IterVamlArgs {
+    /// Sampled transitions per state-action pair of the chain [default: 8].
+    #[arg(long)]
+    per_pair: Option<usize>,
+    /// Blocks of the aggregated model, 1 to 20 (20 is the tabular model) [default: 5].
+    #[arg(long)]
+    blocks: Option<usize>,
+    /// IterVAML iterations.
+    #[arg(long)]
+    iters: Option<usize>,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// IterVAML on chapter 6's chain. Writes metrics.csv (one row per iteration: the IterVAML and
+/// MLE step losses, the value error, the greedy policy's true return) and summary.json.
+pub fn train_itervaml(args: &IterVamlArgs) -> CliResult {
+    use rlbook::experiments::ch06;
+    let config = ch06::IterVamlRunConfig {
+        seed: args.common.seed.unwrap_or(1),
+        per_pair: args.per_pair.unwrap_or(8),
+        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
+        iterations: args.iters.unwrap_or(ch06::ITERVAML_ITERATIONS),
+    };
+    let out = args.common.out_dir();
+    let started = std::time::Instant::now();
+    let logs = ch06::itervaml_chain_run(&config)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let (value_error, greedy_return) = logs
+        .last()
+        .map_or((f64::NAN, f64::NAN), |l| (l.value_error, l.greedy_return));
+    let samples = config.per_pair * ch06::CHAIN_STATES * 2;
+    write_run(
+        &out,
+        "itervaml",
+        &logs,
+        &config,
+        greedy_return,
+        samples,
+        wall_s,
+    )?;
+    println!(
+        "itervaml on the chain ({} blocks, {} transitions per pair): after {} iterations value \
+         error {value_error:.3}, greedy return {greedy_return:.4} in {wall_s:.2} s -> {}",
+        config.blocks,
+        config.per_pair,
+        logs.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// `rlbook train paml`.
+#[derive(Args)]
+pub struct PamlArgs {
+    /// Blocks of the aggregated model, 1 to 20 (20 is the tabular model) [default: 5].
+    #[arg(long)]
+    blocks: Option<usize>,
+    /// Outer iterations (model fit + policy-gradient step).
+    #[arg(long)]
+    iters: Option<usize>,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// PAML and MLE in closed loop on chapter 6's chain, the initial policy from `--seed`. Writes
+/// metrics.csv (one row per iteration: both policies' true returns and PAML's loss) and
+/// summary.json.
+pub fn train_paml(args: &PamlArgs) -> CliResult {
+    use rlbook::experiments::{ch06, ch07};
+    let config = ch07::PamlRunConfig {
+        seed: args.common.seed.unwrap_or(1),
+        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
+        iterations: args.iters.unwrap_or(ch07::ITERATIONS),
+    };
+    let out = args.common.out_dir();
+    let started = std::time::Instant::now();
+    let logs = ch07::paml_chain_run(&config)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let last = logs.last().map_or((f64::NAN, f64::NAN, f64::NAN), |l| {
+        (l.paml_return, l.mle_return, l.paml_loss)
+    });
+    write_run(&out, "paml", &logs, &config, last.0, 0, wall_s)?;
+    println!(
+        "paml on the chain ({} blocks): after {} iterations true return {:.4} (MLE {:.4}), \
+         PAML loss {:.2e} in {wall_s:.2} s -> {}",
+        config.blocks,
+        logs.len(),
+        last.0,
+        last.1,
+        last.2,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `rlbook train paml-linear`.
+#[derive(Args)]
+pub struct PamlLinearArgs {
+    /// How the model is fitted [default: paml].
+    #[arg(long, value_enum)]
+    model: Option<ModelFit>,
+    /// Rounds of collect → fit → plan.
+    #[arg(long)]
+    iters: Option<usize>,
+    /// Real episodes per round.
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// REINFORCE steps in the model per round.
+    #[arg(long)]
+    planning_steps: Option<usize>,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// Chapter 7's closed loop on the rotating linear system. Writes metrics.csv (the exact true
+/// return per round) and summary.json.
+pub fn train_paml_linear(args: &PamlLinearArgs) -> CliResult {
+    let fit = args.model.unwrap_or(ModelFit::Paml);
+    let d = PamlLinearConfig::default();
+    let config = PamlLinearConfig {
+        iterations: args.iters.unwrap_or(d.iterations),
+        real_episodes: args.episodes.unwrap_or(d.real_episodes),
+        planning_steps: args.planning_steps.unwrap_or(d.planning_steps),
+        ..d
+    };
+    let seed = args.common.seed.unwrap_or(1);
+    let out = args.common.out_dir();
+    let started = std::time::Instant::now();
+    let run = closed_loop(&config, fit, seed)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let initial = run.true_returns.first().copied().unwrap_or(f64::NAN);
+    let final_return = run.true_returns.last().copied().unwrap_or(f64::NAN);
+    let summary = serde_json::json!({ "seed": seed, "model": fit, "closed_loop": config });
+    let samples = config.iterations * config.real_episodes * config.system.horizon;
+    write_run(
+        &out,
+        "paml-linear",
+        &run.rounds(),
+        &summary,
+        final_return,
+        samples,
+        wall_s,
+    )?;
+    println!(
+        "paml-linear ({}) on the rotating system, D = {}: true return {initial:.3} -> \
+         {final_return:.3} after {} rounds; one-step MSE {:.3} (relevant pair {:.3}) in \
+         {wall_s:.2} s -> {}",
+        fit.label(),
+        config.system.dim(),
+        config.iterations,
+        run.mse_all,
+        run.mse_relevant,
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! `rlbook train ppo`: its flags and its run.
+
+use clap::Args;
+use rlbook::checkpoint;
+use rlbook::env;
+use rlbook::pg::ppo::PpoConfig;
+use rlbook::presets;
+use rlbook::runlog::write_run;
+
+use crate::driver::progress_bar;
+use crate::train::Common;
+use crate::CliResult;
+
+/// `rlbook train ppo`: the settings start from [`presets::ppo`] for the env.
+#[derive(Args)]
+pub struct PpoArgs {
+    /// Env name or id [default: cartpole].
+    #[arg(long)]
+    env: Option<String>,
+    /// Total environment steps (over all parallel envs).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Adam's learning rate (annealed linearly to 0 with --anneal-lr true).
+    #[arg(long, allow_hyphen_values = true)]
+    lr: Option<f64>,
+    /// Discount γ.
+    #[arg(long, allow_hyphen_values = true)]
+    gamma: Option<f64>,
+    /// GAE's λ in [0, 1].
+    #[arg(long, allow_hyphen_values = true)]
+    gae_lambda: Option<f64>,
+    /// Hidden-layer widths of the actor and the critic, comma-separated, e.g. 64,64.
+    #[arg(long, value_delimiter = ',')]
+    hidden: Option<Vec<usize>>,
+    /// Parallel envs.
+    #[arg(long)]
+    num_envs: Option<usize>,
+    /// Steps per env per rollout (the batch is num-envs × num-steps).
+    #[arg(long)]
+    num_steps: Option<usize>,
+    /// Minibatches the batch is split into per epoch.
+    #[arg(long)]
+    num_minibatches: Option<usize>,
+    /// Passes over the batch per update.
+    #[arg(long)]
+    update_epochs: Option<usize>,
+    /// The clip range ε of the ratio r = π_θ/π_old in min(r Â, clip(r, 1 − ε, 1 + ε) Â).
+    #[arg(long, allow_hyphen_values = true)]
+    clip_coef: Option<f64>,
+    /// Weight of the entropy bonus.
+    #[arg(long, allow_hyphen_values = true)]
+    ent_coef: Option<f64>,
+    /// Weight of the value loss.
+    #[arg(long, allow_hyphen_values = true)]
+    vf_coef: Option<f64>,
+    /// The global gradient norm is clipped to this.
+    #[arg(long, allow_hyphen_values = true)]
+    max_grad_norm: Option<f64>,
+    /// Stop an update's epochs once the approximate KL exceeds this.
+    #[arg(long, allow_hyphen_values = true)]
+    target_kl: Option<f64>,
+    /// Normalize the advantages per minibatch.
+    #[arg(long, value_name = "BOOL")]
+    norm_adv: Option<bool>,
+    /// Clip the value loss around the old values.
+    #[arg(long, value_name = "BOOL")]
+    clip_vloss: Option<bool>,
+    /// Normalize observations by running statistics.
+    #[arg(long, value_name = "BOOL")]
+    norm_obs: Option<bool>,
+    /// Scale rewards by the running std of the discounted return.
+    #[arg(long, value_name = "BOOL")]
+    norm_reward: Option<bool>,
+    /// Anneal the learning rate linearly to 0.
+    #[arg(long, value_name = "BOOL")]
+    anneal_lr: Option<bool>,
+    #[command(flatten)]
+    common: Common,
+}
+
+impl PpoArgs {
+    /// The configuration: [`presets::ppo`] for the env with the flags given.
+    fn config(&self) -> PpoConfig {
+        let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
+        let d = presets::ppo(&env);
+        PpoConfig {
+            env,
+            seed: self.common.seed.unwrap_or(d.seed),
+            total_steps: self.steps.unwrap_or(d.total_steps),
+            learning_rate: self.lr.unwrap_or(d.learning_rate),
+            gamma: self.gamma.unwrap_or(d.gamma),
+            gae_lambda: self.gae_lambda.unwrap_or(d.gae_lambda),
+            hidden: self.hidden.clone().unwrap_or(d.hidden.clone()),
+            num_envs: self.num_envs.unwrap_or(d.num_envs),
+            num_steps: self.num_steps.unwrap_or(d.num_steps),
+            num_minibatches: self.num_minibatches.unwrap_or(d.num_minibatches),
+            update_epochs: self.update_epochs.unwrap_or(d.update_epochs),
+            clip_coef: self.clip_coef.unwrap_or(d.clip_coef),
+            ent_coef: self.ent_coef.unwrap_or(d.ent_coef),
+            vf_coef: self.vf_coef.unwrap_or(d.vf_coef),
+            max_grad_norm: self.max_grad_norm.or(d.max_grad_norm),
+            target_kl: self.target_kl.or(d.target_kl),
+            norm_adv: self.norm_adv.unwrap_or(d.norm_adv),
+            clip_vloss: self.clip_vloss.unwrap_or(d.clip_vloss),
+            norm_obs: self.norm_obs.unwrap_or(d.norm_obs),
+            norm_reward: self.norm_reward.unwrap_or(d.norm_reward),
+            anneal_lr: self.anneal_lr.unwrap_or(d.anneal_lr),
+            ..d
+        }
+    }
+}
+
+/// PPO for `--steps` total steps. Writes metrics.csv, summary.json and checkpoint.json (the
+/// final policy with its observation normalizer, for `rlbook eval`).
+pub fn train_ppo(args: &PpoArgs) -> CliResult {
+    let config = args.config();
+    config.validate()?;
+    env::make(&config.env)?;
+    let out = args.common.out_dir();
+    let bar = progress_bar(config.total_steps as u64);
+    let run = rlbook::pg::ppo::train(&config, &mut |log| {
+        bar.set_position(log.env_steps as u64);
+        bar.set_message(format!("return {:.1}", log.mean_return));
+    })?;
+    bar.finish_and_clear();
+    let final_return = run.final_return();
+    let (env_steps, wall_s) = run
+        .logs
+        .last()
+        .map_or((0, 0.0), |l| (l.env_steps, l.wall_s));
+    checkpoint::save(
+        &out.join(checkpoint::FILE_NAME),
+        "ppo",
+        &run.trained_policy(),
+    )?;
+    write_run(
+        &out,
+        "ppo",
+        &run.logs,
+        &run.config,
+        final_return,
+        env_steps,
+        wall_s,
+    )?;
+    println!(
+        "ppo on {}: final mean return {final_return:.1} after {env_steps} env steps in \
+         {wall_s:.1} s -> {}",
+        run.config.env,
+        out.display()
+    );
+    Ok(())
+}
