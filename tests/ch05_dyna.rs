@@ -21,10 +21,12 @@ use rlbook::env::tabular::{FiniteMdp, GridMaze};
 use rlbook::env::{Action, Env};
 use rlbook::exact::value_iteration;
 use rlbook::experiments::ch05::*;
+use rlbook::experiments::common::run_seed;
 use rlbook::mbrl::dyna::{
     DynaConfig, DynaQ, LastSeenModel, MleModel, ModelKind, Outcome, TabularModel, Transition,
 };
 use rlbook::seeded;
+use rlbook::stats::mean_se;
 
 /// Steps `env` with random actions for `steps` steps (restarting at the goal).
 fn random_steps(env: &mut GridMaze, steps: usize) {

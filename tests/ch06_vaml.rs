@@ -18,10 +18,13 @@
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
+use rlbook::env::tabular::{
+    chain, chain_features, CHAIN_BLOCKS, CHAIN_FEATURES, CHAIN_GAMMA, CHAIN_STATES,
+};
 use rlbook::exact::{bellman_optimality_backup, q_from_v, value_iteration};
-use rlbook::experiments::ch05::mean_se;
 use rlbook::experiments::ch06::*;
-use rlbook::mbrl::itervaml::{greedy_value, itervaml, itervaml_loss};
+use rlbook::experiments::common::Method;
+use rlbook::mbrl::itervaml::{greedy_value, itervaml, itervaml_loss, run_on_chain, ChainRunConfig};
 use rlbook::mbrl::model::{
     simplex_least_squares, BlockClass, LinearGaussianClass, MeanFeatures, TransitionCounts,
 };
@@ -29,6 +32,7 @@ use rlbook::mbrl::vaml::{
     fit_vaml, fit_vaml_gaussian, sup_closed_form, vaml_loss, vaml_loss_gaussian, worst_case_w,
 };
 use rlbook::seeded;
+use rlbook::stats::mean_se;
 
 /// A uniform direction on the unit sphere of R^d (normalized Gaussian by Box–Muller).
 fn unit_direction(d: usize, rng: &mut rlbook::Rng) -> DVector<f64> {
@@ -559,7 +563,7 @@ fn rlbook_train_itervaml_logs_every_iteration_and_refuses_other_flags() {
     assert_eq!(rows.len(), 30);
     // The run is the library's: the last row is chain IterVAML's, and each step's loss is at
     // most the MLE model's.
-    let logs = itervaml_chain_run(&IterVamlRunConfig {
+    let logs = run_on_chain(&ChainRunConfig {
         seed: 2,
         per_pair: 4,
         blocks: 5,

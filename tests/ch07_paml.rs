@@ -14,9 +14,10 @@
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
+use rlbook::env::tabular::chain;
 use rlbook::env::tabular::FiniteMdp;
 use rlbook::exact::logit_gradient;
-use rlbook::experiments::ch06::{chain, chain_classes};
+use rlbook::experiments::common::chain_classes;
 use rlbook::mbrl::model::{BlockClass, TransitionCounts};
 use rlbook::mbrl::paml::*;
 use rlbook::seeded;
@@ -176,14 +177,14 @@ fn sweep() -> &'static [rlbook::experiments::ch07::ClosedLoopCell] {
             Planner::Paml,
             Planner::TrueModel,
         ];
-        closed_loop_sweep(&planners, ITERATIONS, RUNS_HERE, 1).unwrap()
+        closed_loop_sweep(&planners, CHAIN_ITERATIONS, RUNS_HERE, 1).unwrap()
     })
 }
 
 #[test]
 fn closed_loop_paml_improves_at_least_as_fast_as_mle_and_they_agree_when_tabular() {
-    use rlbook::experiments::ch05::mean_se;
     use rlbook::experiments::ch07::*;
+    use rlbook::stats::mean_se;
     let runs = RUNS_HERE;
     let cells = sweep();
     let get = |class: &str, p: Planner| {
@@ -199,7 +200,7 @@ fn closed_loop_paml_improves_at_least_as_fast_as_mle_and_they_agree_when_tabular
         get("aggregated", Planner::Mle),
         get("aggregated", Planner::Paml),
     );
-    for t in 0..=ITERATIONS {
+    for t in 0..=CHAIN_ITERATIONS {
         let gap: Vec<f64> = (0..runs)
             .map(|r| paml.runs[r].true_return[t] - mle.runs[r].true_return[t])
             .collect();
@@ -232,7 +233,8 @@ fn closed_loop_paml_improves_at_least_as_fast_as_mle_and_they_agree_when_tabular
     // over the run and 0.01 (0.3% of J*) at the end, per initial policy.
     assert!(worst <= 0.1, "tabular planners disagree by {worst}");
     for r in 0..runs {
-        let gap = mle.runs[r].true_return[ITERATIONS] - paml.runs[r].true_return[ITERATIONS];
+        let gap =
+            mle.runs[r].true_return[CHAIN_ITERATIONS] - paml.runs[r].true_return[CHAIN_ITERATIONS];
         assert!(gap.abs() <= 0.01, "run {r}: final gap {gap}");
     }
 }
@@ -293,8 +295,8 @@ fn bad_inputs_are_refused_by_name() {
 
 #[test]
 fn comparison_decision_aware_beats_mle_under_aggregation_and_all_tie_when_tabular() {
-    use rlbook::experiments::ch05::mean_se;
     use rlbook::experiments::ch07::*;
+    use rlbook::stats::mean_se;
     let rows = comparison(sweep()).unwrap();
     let row = |class: &str, method: &str, pg: bool| {
         rows.iter()
@@ -375,13 +377,12 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
     assert_eq!(lines[0], "iteration,paml_return,mle_return,paml_loss");
     assert_eq!(lines.len(), 4, "{csv}");
     // The same numbers as the library's closed loop from the same seed.
-    let runs =
-        rlbook::experiments::ch07::paml_chain_run(&rlbook::experiments::ch07::PamlRunConfig {
-            seed: 2,
-            blocks: 5,
-            iterations: 3,
-        })
-        .unwrap();
+    let runs = rlbook::mbrl::paml::run_on_chain(&rlbook::mbrl::paml::ChainRunConfig {
+        seed: 2,
+        blocks: 5,
+        iterations: 3,
+    })
+    .unwrap();
     let last: Vec<f64> = lines[3].split(',').map(|v| v.parse().unwrap()).collect();
     assert!((last[1] - runs[2].paml_return).abs() <= 1e-12 * runs[2].paml_return.abs());
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
@@ -437,13 +438,15 @@ fn the_exercise_checker_accepts_the_loss_and_names_a_slip() {
 
 #[test]
 fn data_version_paml_still_beats_mle_under_aggregation() {
-    use rlbook::experiments::ch05::{mean_se, run_seed};
     use rlbook::experiments::ch07::*;
+    use rlbook::experiments::common::run_seed;
+    use rlbook::stats::mean_se;
     let class = &chain_classes()[1].1;
     let gaps: Vec<f64> = (0..RUNS_HERE)
         .map(|r| {
-            let (mle, paml) = closed_loop_from_data(class, 8, ITERATIONS, run_seed(7, r)).unwrap();
-            paml.true_return[ITERATIONS] - mle.true_return[ITERATIONS]
+            let (mle, paml) =
+                closed_loop_from_data(class, 8, CHAIN_ITERATIONS, run_seed(7, r)).unwrap();
+            paml.true_return[CHAIN_ITERATIONS] - mle.true_return[CHAIN_ITERATIONS]
         })
         .collect();
     let (m, se) = mean_se(&gaps);

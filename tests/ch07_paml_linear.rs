@@ -4,12 +4,12 @@
 //! the system, MLE predicts the next state better while PAML's policy earns more.
 
 use nalgebra::{DMatrix, DVector};
-use rlbook::experiments::ch05::mean_se;
 use rlbook::experiments::ch07_linear::{compare, final_return};
 use rlbook::mbrl::paml_linear::{
     closed_loop, model_gradient, paml_loss, paml_loss_grad, reinforce_gradient, ModelFit,
     ModelNoise, PamlLinearConfig, RotatingSystem, SharedRotationClass,
 };
+use rlbook::stats::mean_se;
 
 /// The analytic `∇_φ L` against central differences of `L` at an arbitrary model and gain.
 /// `L` is a polynomial in `φ` of degree about `4H`, smooth at this scale: central differences

@@ -732,19 +732,16 @@ fn train_dyna(args: &TrainArgs) -> Result<()> {
 fn train_itervaml(args: &TrainArgs) -> Result<()> {
     args.refuse_resume("itervaml", "IterVAML")?;
     args.accept_only("itervaml", &["--per-pair", "--blocks", "--iters"])?;
-    let config = rlbook::experiments::ch06::IterVamlRunConfig {
-        seed: args.seed.unwrap_or(1),
-        per_pair: args.per_pair.unwrap_or(8),
-        blocks: args
-            .blocks
-            .unwrap_or(rlbook::experiments::ch06::CHAIN_BLOCKS),
-        iterations: args
-            .iters
-            .unwrap_or(rlbook::experiments::ch06::ITERVAML_ITERATIONS),
+    let d = rlbook::mbrl::itervaml::ChainRunConfig::default();
+    let config = rlbook::mbrl::itervaml::ChainRunConfig {
+        seed: args.seed.unwrap_or(d.seed),
+        per_pair: args.per_pair.unwrap_or(d.per_pair),
+        blocks: args.blocks.unwrap_or(d.blocks),
+        iterations: args.iters.unwrap_or(d.iterations),
     };
     let out = args.out_dir();
     let started = std::time::Instant::now();
-    let logs = rlbook::experiments::ch06::itervaml_chain_run(&config)?;
+    let logs = rlbook::mbrl::itervaml::run_on_chain(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
     let last = logs.last().expect("at least one iteration was checked");
     write_run(
@@ -753,7 +750,7 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
         &logs,
         &config,
         last.greedy_return,
-        config.per_pair * rlbook::experiments::ch06::CHAIN_STATES * 2,
+        config.per_pair * rlbook::env::tabular::CHAIN_STATES * 2,
         wall_s,
     )?;
     println!(
@@ -775,15 +772,15 @@ fn train_itervaml(args: &TrainArgs) -> Result<()> {
 fn train_paml(args: &TrainArgs) -> Result<()> {
     args.refuse_resume("paml", "PAML")?;
     args.accept_only("paml", &["--blocks", "--iters"])?;
-    use rlbook::experiments::{ch06, ch07};
-    let config = ch07::PamlRunConfig {
-        seed: args.seed.unwrap_or(1),
-        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
-        iterations: args.iters.unwrap_or(ch07::ITERATIONS),
+    let d = rlbook::mbrl::paml::ChainRunConfig::default();
+    let config = rlbook::mbrl::paml::ChainRunConfig {
+        seed: args.seed.unwrap_or(d.seed),
+        blocks: args.blocks.unwrap_or(d.blocks),
+        iterations: args.iters.unwrap_or(d.iterations),
     };
     let out = args.out_dir();
     let started = std::time::Instant::now();
-    let logs = ch07::paml_chain_run(&config)?;
+    let logs = rlbook::mbrl::paml::run_on_chain(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
     let last = logs.last().expect("at least one iteration was checked");
     write_run(&out, "paml", &logs, &config, last.paml_return, 0, wall_s)?;

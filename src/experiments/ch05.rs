@@ -8,12 +8,15 @@
 //! that differ only in `p` share their acting stream (common random numbers), and the runs go in
 //! parallel without the thread count changing a bit of the result.
 
+use std::path::{Path, PathBuf};
+
 use rayon::prelude::*;
 
 use crate::env::tabular::GridMaze;
 use crate::env::Env;
 use crate::error::Result;
 use crate::exact::{policy_evaluation, uniform_policy};
+use crate::experiments::common::{run_seed, save_figure, save_text};
 use crate::mbrl::dyna::{DynaConfig, DynaQ, ModelKind};
 use crate::mbrl::dyna_continuous::{
     train as train_continuous_dyna, ContinuousDynaConfig, DynaModel,
@@ -25,6 +28,7 @@ use crate::mbrl::learned_model::{
 use crate::pg::reinforce::Reinforce;
 use crate::plot::{learning_curves, Curve, Figure};
 use crate::rollout::evaluate;
+use crate::stats::{mean, mean_se};
 
 /// Figure 8.2's planning steps per real step.
 pub const PLANNING_STEPS: [usize; 3] = [0, 5, 50];
@@ -36,11 +40,6 @@ pub const TABLE_EPISODES: [usize; 7] = [1, 2, 3, 5, 10, 25, 50];
 /// shortest path takes 14; ε = 0.1 exploration adds a few).
 pub const NEAR_OPTIMAL_STEPS: f64 = 20.0;
 
-/// The seed of run `r` of an experiment seeded with `seed`.
-pub fn run_seed(seed: u64, r: usize) -> u64 {
-    seed.wrapping_mul(1_000_003).wrapping_add(r as u64)
-}
-
 /// Sutton & Barto's Figure 8.2 agent with `p` planning steps: `γ = 0.95`, `α = 0.1`, `ε = 0.1`,
 /// `Q = 0` at the start, the deterministic last-seen model.
 pub fn maze_config(planning_steps: usize) -> DynaConfig {
@@ -49,14 +48,6 @@ pub fn maze_config(planning_steps: usize) -> DynaConfig {
         model: ModelKind::LastSeen,
         ..DynaConfig::default()
     }
-}
-
-/// The mean of `v` and its standard error `s/√n`.
-pub fn mean_se(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-    (m, (var / n).sqrt())
 }
 
 /// Steps per episode on the Dyna maze: `runs` runs of `episodes` episodes of the agent `config`
@@ -86,7 +77,7 @@ pub fn dyna_maze_runs(
 /// The mean over runs of the steps of each episode.
 pub fn mean_steps(runs: &[Vec<usize>]) -> Vec<f64> {
     (0..runs[0].len())
-        .map(|e| runs.iter().map(|r| r[e] as f64).sum::<f64>() / runs.len() as f64)
+        .map(|e| mean(&runs.iter().map(|r| r[e] as f64).collect::<Vec<_>>()))
         .collect()
 }
 
@@ -437,7 +428,7 @@ pub fn dyna_pg_figure(title: &str, results: &[Vec<DynaPgRun>]) -> Result<Figure>
                     let smooth = (0..r.returns.len())
                         .map(|i| {
                             let lo = (i + 1).saturating_sub(w);
-                            r.returns[lo..=i].iter().sum::<f64>() / (i + 1 - lo) as f64
+                            mean(&r.returns[lo..=i])
                         })
                         .collect();
                     (r.real_steps.clone(), smooth)
@@ -725,4 +716,121 @@ pub fn mismatch_table(m: &Mismatch) -> String {
         t.push_str(&format!(" ×{:.0} |\n", mean_se(&growth).0));
     }
     t
+}
+
+// ---------------------------------------------------------------------------------------------
+// The chapter's figures.
+
+/// The `dyna_maze` figure and table: 30 runs × 50 episodes per number of planning steps.
+pub(crate) fn make_dyna_maze(out: &Path) -> Result<Vec<PathBuf>> {
+    let results = PLANNING_STEPS
+        .iter()
+        .map(|&p| Ok((p, dyna_maze_runs(&maze_config(p), 30, 50, 1)?)))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(vec![
+        save_figure(out, "dyna_maze.svg", &dyna_maze_figure(&results)?)?,
+        save_text(out, "dyna_maze.md", &dyna_maze_table(&results)?)?,
+    ])
+}
+
+/// A changing maze's figure and table (`dyna_NAME.svg`, `dyna_NAME.md`), 30 runs per agent.
+fn make_changing_maze(out: &Path, experiment: &ChangingMaze, title: &str) -> Result<Vec<PathBuf>> {
+    let results = experiment
+        .agents
+        .iter()
+        .map(|(label, config)| {
+            Ok((
+                label.clone(),
+                changing_maze_runs(experiment, config, 30, 1)?,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let switch_at = experiment.maze.change_at().unwrap_or(experiment.steps);
+    let name = format!("dyna_{}", experiment.name);
+    Ok(vec![
+        save_figure(
+            out,
+            &format!("{name}.svg"),
+            &changing_maze_figure(title, &results)?,
+        )?,
+        save_text(
+            out,
+            &format!("{name}.md"),
+            &changing_maze_table(switch_at, &results),
+        )?,
+    ])
+}
+
+/// The `dyna_blocking` figure and table (S&B Figure 8.4).
+pub(crate) fn make_dyna_blocking(out: &Path) -> Result<Vec<PathBuf>> {
+    make_changing_maze(
+        out,
+        &blocking(),
+        "Blocking maze: the short path closes after 1000 steps (S&B Figure 8.4)",
+    )
+}
+
+/// The `dyna_shortcut` figure and table (S&B Figure 8.5).
+pub(crate) fn make_dyna_shortcut(out: &Path) -> Result<Vec<PathBuf>> {
+    make_changing_maze(
+        out,
+        &shortcut(),
+        "Shortcut maze: a shorter path opens after 3000 steps (S&B Figure 8.5)",
+    )
+}
+
+/// Real-step budgets of the continuous Dyna comparison: the classic pendulum is solved by the
+/// perfect model in about 5k real steps, the rapier one needs about twice as many.
+const DYNA_PENDULUM_BUDGETS: [(&str, usize, &str); 2] = [
+    ("pendulum", 10_000, "Pendulum-v1"),
+    ("robot-pendulum", 20_000, "RapierPendulum-v0"),
+];
+
+/// The `dyna_pendulum` figures and tables, one per pendulum of [`DYNA_PENDULUM_BUDGETS`], 5
+/// seeds.
+pub(crate) fn make_dyna_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    let seeds = [1, 2, 3, 4, 5];
+    let mut files = Vec::new();
+    for (env, steps, id) in DYNA_PENDULUM_BUDGETS {
+        let results = dyna_pg_compare(env, &seeds, steps)?;
+        let name = format!("dyna_{}", env.replace('-', "_"));
+        files.push(save_figure(
+            out,
+            &format!("{name}.svg"),
+            &dyna_pg_figure(
+                &format!("Dyna vs model-free TRPO on {id} (equal real steps)"),
+                &results,
+            )?,
+        )?);
+        files.push(save_text(
+            out,
+            &format!("{name}.md"),
+            &dyna_pg_table(&seeds, steps, &results),
+        )?);
+    }
+    Ok(files)
+}
+
+/// The `dyna_mismatch` figures (k-step error, states after k steps) and table, 5 seeds.
+pub(crate) fn make_dyna_mismatch(out: &Path) -> Result<Vec<PathBuf>> {
+    let m = model_mismatch("pendulum", &[1, 2, 3, 4, 5], 30)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "dyna_mismatch_error.svg",
+            &mismatch_error_figure(
+                "k-step prediction error of the learned models (Pendulum-v1)",
+                &m,
+            )?,
+        )?,
+        save_figure(
+            out,
+            "dyna_mismatch_states.svg",
+            &mismatch_states_figure(
+                "(θ, θ̇) after k steps of the policy: true env vs the models",
+                &m,
+            )?,
+        )?,
+        save_text(out, "dyna_mismatch.md", &mismatch_table(&m))?,
+    ])
 }

@@ -3,7 +3,7 @@
 //! (a finite-state random walk with a state-aggregation model; a 10-dimensional
 //! Gaussian/exponential problem with a Gaussian model), not reproductions of the paper's.
 //!
-//! - **The chain** ([`chain`]): a 20-state random walk with two actions, rewards at both ends.
+//! - **The chain** ([`chain()`]): a 20-state random walk with two actions, rewards at both ends.
 //!   The models are tabular (matched) or aggregate the states into blocks of 4 (mismatched), and
 //!   are scored by the error of the optimal value computed in the model against the true `V*`,
 //!   and by the true return of the policy greedy in the model's values.
@@ -12,138 +12,35 @@
 //!   (mismatched) or one gain per dimension (matched), scored by the error of the value of the
 //!   reward computed in the model.
 //!
-//! Trial `r` of a sweep is seeded with [`crate::experiments::ch05::run_seed`]`(seed, r)` for
+//! Trial `r` of a sweep is seeded with [`run_seed`]`(seed, r)` for
 //! every method and sample size's data draw, and the trials run in parallel without the thread
 //! count changing a bit of the result.
+
+use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 use rayon::prelude::*;
 
-use crate::env::tabular::{FiniteMdp, FiniteMdpSpec};
+use crate::env::tabular::{
+    chain, chain_features, FiniteMdp, CHAIN_FEATURES, CHAIN_GAMMA, CHAIN_STATES,
+};
 use crate::error::{Error, Result};
 use crate::exact::{expected_return, greedy_policy, q_from_v, value_iteration};
-use crate::experiments::ch05::{mean_se, run_seed};
-use crate::mbrl::itervaml::{greedy_value, itervaml, itervaml_gaussian};
-use crate::mbrl::model::{
-    linear_value, BlockClass, BlockModel, ContinuousData, LinearGaussianClass, MeanFeatures,
-    TransitionCounts,
+use crate::experiments::common::{
+    chain_classes, learned_values, run_seed, save_figure, save_text, Method,
 };
-use crate::mbrl::vaml::{fit_vaml, fit_vaml_gaussian};
+use crate::mbrl::itervaml::itervaml_gaussian;
+use crate::mbrl::model::{
+    linear_value, BlockClass, ContinuousData, LinearGaussianClass, MeanFeatures, TransitionCounts,
+};
+use crate::mbrl::vaml::fit_vaml_gaussian;
 use crate::plot::{learning_curves, Curve, Figure};
+use crate::stats::mean_se;
 use crate::Rng;
 
-/// The chain's number of states.
-pub const CHAIN_STATES: usize = 20;
-/// The chain's discount.
-pub const CHAIN_GAMMA: f64 = 0.9;
-/// The aggregated (mismatched) class's number of blocks: 5 blocks of 4 states.
-pub const CHAIN_BLOCKS: usize = 5;
-/// VAML's value class on the chain: `F = {wᵀφ : ‖w‖ ≤ B}` with this many features.
-pub const CHAIN_FEATURES: usize = 4;
-/// IterVAML's iterations: `γ^K ≤ 10⁻⁵` of the initial error is left (`0.9^110 ≈ 9·10⁻⁶`).
-pub const ITERVAML_ITERATIONS: usize = 110;
 /// Transitions per state-action pair in the sweeps.
 pub const PER_PAIR: [usize; 6] = [1, 2, 4, 8, 16, 64];
-
-/// How a model is learned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Method {
-    /// Maximum likelihood.
-    Mle,
-    /// VAML with a linear value class.
-    Vaml,
-    /// Iterative VAML.
-    IterVaml,
-}
-
-impl Method {
-    /// All three, in the chapter's order.
-    pub const ALL: [Method; 3] = [Method::Mle, Method::Vaml, Method::IterVaml];
-
-    /// The method's name in figures and tables.
-    pub fn label(self) -> &'static str {
-        match self {
-            Method::Mle => "MLE",
-            Method::Vaml => "VAML",
-            Method::IterVaml => "IterVAML",
-        }
-    }
-}
-
-// ANCHOR: chain
-/// The chain (our own instance): states `0..20` in a line, actions left (0) and right (1). The
-/// chosen move happens with probability 0.7, the agent stays with 0.2 and moves the other way
-/// with 0.1 (a move off an end stays). Being in state 19 pays 1 per step and being in state 0
-/// pays 0.5, `γ = 0.9`, uniform start. `V*` is steep near the ends and flat in the middle, and the
-/// optimal policy heads left from the first few states and right from the rest.
-pub fn chain() -> FiniteMdp {
-    let n = CHAIN_STATES;
-    let transitions = (0..n)
-        .map(|x| {
-            (0..2)
-                .map(|a| {
-                    let (toward, away) = if a == 0 {
-                        (x.saturating_sub(1), (x + 1).min(n - 1))
-                    } else {
-                        ((x + 1).min(n - 1), x.saturating_sub(1))
-                    };
-                    let mut row = vec![0.0; n];
-                    row[toward] += 0.7;
-                    row[x] += 0.2;
-                    row[away] += 0.1;
-                    row
-                })
-                .collect()
-        })
-        .collect();
-    let rewards = (0..n)
-        .map(|x| {
-            let r = if x == n - 1 {
-                1.0
-            } else if x == 0 {
-                0.5
-            } else {
-                0.0
-            };
-            vec![r, r]
-        })
-        .collect();
-    FiniteMdp::new(FiniteMdpSpec {
-        name: "vaml-chain".into(),
-        description: Some("rlbook chapter 6: 20-state random walk, rewards at both ends".into()),
-        n_states: n,
-        n_actions: 2,
-        gamma: CHAIN_GAMMA,
-        initial: vec![1.0 / n as f64; n],
-        transitions,
-        rewards,
-        terminal: Vec::new(),
-    })
-    .expect("the chain's tables are valid")
-}
-// ANCHOR_END: chain
-
-/// VAML's features on the chain: `d` Gaussian bumps `φ_j(x) = exp(−(x − c_j)²/(2 s²))` with
-/// centres `c_j` spread evenly over `0..N−1` and width `s` = their spacing.
-pub fn chain_features(n_states: usize, d: usize) -> DMatrix<f64> {
-    let spacing = (n_states - 1) as f64 / (d.max(2) - 1) as f64;
-    DMatrix::from_fn(n_states, d, |x, j| {
-        let c = j as f64 * spacing;
-        (-(x as f64 - c).powi(2) / (2.0 * spacing * spacing)).exp()
-    })
-}
-
-/// The chain's model classes: `("tabular", matched)` and `("aggregated", mismatched)`.
-pub fn chain_classes() -> Vec<(&'static str, BlockClass)> {
-    vec![
-        ("tabular", BlockClass::tabular(CHAIN_STATES)),
-        (
-            "aggregated",
-            BlockClass::contiguous(CHAIN_STATES, CHAIN_BLOCKS).expect("5 blocks fit 20 states"),
-        ),
-    ]
-}
 
 /// How well one learned model does on the chain.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,32 +49,6 @@ pub struct Score {
     pub value_error: f64,
     /// `J(π̂) = Σ_x ν(x) V^{π̂}(x)` in the true MDP, `π̂` greedy in the model's `Q̂`.
     pub greedy_return: f64,
-}
-
-/// The value `V̂` and action values `Q̂` a method computes from `data`: value iteration in the
-/// fitted model (to `10⁻¹⁰`) for MLE and VAML, [`ITERVAML_ITERATIONS`] steps of IterVAML.
-pub fn learned_values(
-    mdp: &FiniteMdp,
-    class: &BlockClass,
-    method: Method,
-    data: &TransitionCounts,
-    features: &DMatrix<f64>,
-) -> Result<(DVector<f64>, DMatrix<f64>)> {
-    let plan = |model: BlockModel| -> Result<(DVector<f64>, DMatrix<f64>)> {
-        let model_mdp = model.to_mdp(mdp)?;
-        let (v, _) = value_iteration(&model_mdp, 1e-10, 100_000)?;
-        let q = q_from_v(&model_mdp, &v)?;
-        Ok((v, q))
-    };
-    match method {
-        Method::Mle => plan(class.fit_mle(data)?),
-        Method::Vaml => plan(fit_vaml(class, data, features)?),
-        Method::IterVaml => {
-            let steps = itervaml(mdp, class, data, ITERVAML_ITERATIONS)?;
-            let q = steps.last().expect("at least one iteration").q.clone();
-            Ok((greedy_value(&q), q))
-        }
-    }
 }
 
 /// Scores one method on `per_pair` sampled transitions per pair, drawn from `seed`.
@@ -577,75 +448,46 @@ pub fn gaussian_table(cells: &[GaussianCell]) -> Result<String> {
     Ok(t)
 }
 
-/// A `rlbook train itervaml` run on the chain: `per_pair` sampled transitions per pair from
-/// `seed`, a class of `blocks` contiguous blocks (20: tabular), `iterations` IterVAML steps.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct IterVamlRunConfig {
-    /// Seed of the data draw.
-    pub seed: u64,
-    /// Transitions per state-action pair.
-    pub per_pair: usize,
-    /// Blocks of the model class (1 to 20; 20 is the tabular class).
-    pub blocks: usize,
-    /// IterVAML iterations `K`.
-    pub iterations: usize,
+/// The `vaml_chain` figures (value error, greedy return) and table: 30 trials per cell.
+pub(crate) fn make_vaml_chain(out: &Path) -> Result<Vec<PathBuf>> {
+    let cells = chain_sweep(&PER_PAIR, 30, 1)?;
+    Ok(vec![
+        save_figure(
+            out,
+            "vaml_chain_value.svg",
+            &chain_figure(
+                &cells,
+                "Value error on our 20-state chain (matched: tabular, mismatched: aggregated)",
+                "(1/N) Σ |V̂ − V*|",
+                |s| s.value_error,
+            )?,
+        )?,
+        save_figure(
+            out,
+            "vaml_chain_return.svg",
+            &chain_figure(
+                &cells,
+                "True return of the greedy policy on our 20-state chain",
+                "J(π̂)",
+                |s| s.greedy_return,
+            )?,
+        )?,
+        save_text(out, "vaml_chain.md", &chain_table(&cells)?)?,
+    ])
 }
 
-/// One IterVAML iteration of a [`IterVamlRunConfig`] run, as `metrics.csv` records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IterVamlLog {
-    /// `k`, from 0.
-    pub iteration: usize,
-    /// The step-`k` loss `(1/n) Σ_i |V_k(X'_i) − (P̂_k V_k)(X_i, A_i)|²` of the IterVAML model.
-    pub loss: f64,
-    /// The same loss of the MLE model of the class.
-    pub mle_loss: f64,
-    /// `(1/N) Σ_x |V_{k+1}(x) − V*(x)|`.
-    pub value_error: f64,
-    /// The true return of the policy greedy in `Q_{k+1}`.
-    pub greedy_return: f64,
-}
-
-impl crate::runlog::MetricsRow for IterVamlLog {
-    fn header() -> &'static [&'static str] {
-        &[
-            "iteration",
-            "loss",
-            "mle_loss",
-            "value_error",
-            "greedy_return",
-        ]
+/// The `vaml_gaussian` figure (D = 10 across n) and table (also D = 2, 4, 20 at n = 200).
+pub(crate) fn make_vaml_gaussian(out: &Path) -> Result<Vec<PathBuf>> {
+    let mut cells = gaussian_sweep(10, &GAUSSIAN_SAMPLES, 30, 1)?;
+    let figure = gaussian_figure(
+        &cells,
+        "Value error on our linear system, D = 10 (2 dimensions matter)",
+    )?;
+    for dim in [2, 4, 20] {
+        cells.extend(gaussian_sweep(dim, &[200], 30, 1)?);
     }
-    fn values(&self) -> Vec<f64> {
-        vec![
-            self.iteration as f64,
-            self.loss,
-            self.mle_loss,
-            self.value_error,
-            self.greedy_return,
-        ]
-    }
-}
-
-/// Runs IterVAML on the chain as `config` says and logs every iteration.
-pub fn itervaml_chain_run(config: &IterVamlRunConfig) -> Result<Vec<IterVamlLog>> {
-    crate::error::check_at_least("per_pair", config.per_pair, 1)?;
-    let mdp = chain();
-    let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
-    let data = TransitionCounts::sample(&mdp, config.per_pair, &mut crate::seeded(config.seed));
-    let (v_star, _) = value_iteration(&mdp, 1e-10, 100_000)?;
-    let mle = class.fit_mle(&data)?;
-    itervaml(&mdp, &class, &data, config.iterations)?
-        .iter()
-        .enumerate()
-        .map(|(k, step)| {
-            Ok(IterVamlLog {
-                iteration: k,
-                loss: crate::mbrl::itervaml::itervaml_loss(&step.model, &data, &step.v)?,
-                mle_loss: crate::mbrl::itervaml::itervaml_loss(&mle, &data, &step.v)?,
-                value_error: (greedy_value(&step.q) - &v_star).abs().mean(),
-                greedy_return: expected_return(&mdp, &greedy_policy(&step.q))?,
-            })
-        })
-        .collect()
+    Ok(vec![
+        save_figure(out, "vaml_gaussian.svg", &figure)?,
+        save_text(out, "vaml_gaussian.md", &gaussian_table(&cells)?)?,
+    ])
 }

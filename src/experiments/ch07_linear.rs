@@ -7,9 +7,13 @@
 
 use rayon::prelude::*;
 
-use crate::error::Result;
-use crate::experiments::ch05::mean_se;
+use std::path::{Path, PathBuf};
+
 use nalgebra::DMatrix;
+
+use crate::error::Result;
+use crate::experiments::common::{save_figure, save_text};
+use crate::stats::mean_se;
 
 use crate::mbrl::paml_linear::{
     closed_loop, ClosedLoopRun, ModelFit, PamlLinearConfig, RotatingSystem, ACT_DIM, RELEVANT,
@@ -186,4 +190,14 @@ pub fn table(cmp: &Comparison) -> String {
         ));
     }
     t
+}
+
+/// The `paml_linear` figure and table: every method on [`FIGURE_SEEDS`] with the chapter's
+/// settings.
+pub(crate) fn make_paml_linear(out: &Path) -> Result<Vec<PathBuf>> {
+    let cmp = compare(&PamlLinearConfig::default(), &FIGURE_SEEDS)?;
+    Ok(vec![
+        save_figure(out, "paml_linear.svg", &figure(&cmp)?)?,
+        save_text(out, "paml_linear.md", &table(&cmp))?,
+    ])
 }

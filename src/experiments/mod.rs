@@ -10,6 +10,7 @@ pub mod ch05;
 pub mod ch06;
 pub mod ch07;
 pub mod ch07_linear;
+pub mod common;
 pub mod robots;
 
 use std::path::{Path, PathBuf};
@@ -17,7 +18,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
+use crate::experiments::common::{save_figure, save_text};
 use crate::pg::estimators::Estimator;
 
 /// A figure generator: writes its files into the folder and returns their paths.
@@ -117,19 +118,19 @@ pub const FIGURES: &[FigureSpec] = &[
         name: "dyna_maze",
         about: "Ch. 5: Dyna-Q with 0, 5, 50 planning steps on the Dyna maze, steps per episode, 30 runs × 50 episodes (S&B Figure 8.2), and the table of episodes",
         cost: Cost::Light,
-        make: dyna_maze,
+        make: ch05::make_dyna_maze,
     },
     FigureSpec {
         name: "dyna_blocking",
         about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the blocking maze, cumulative reward over 3000 steps, 30 runs (S&B Figure 8.4)",
         cost: Cost::Light,
-        make: dyna_blocking,
+        make: ch05::make_dyna_blocking,
     },
     FigureSpec {
         name: "dyna_shortcut",
         about: "Ch. 5: Dyna-Q vs Dyna-Q+ on the shortcut maze, cumulative reward over 6000 steps, 30 runs (S&B Figure 8.5)",
         cost: Cost::Light,
-        make: dyna_shortcut,
+        make: ch05::make_dyna_shortcut,
     },
     FigureSpec {
         name: "robot_cartpole",
@@ -165,43 +166,43 @@ pub const FIGURES: &[FigureSpec] = &[
         name: "vaml_chain",
         about: "Ch. 6: MLE vs VAML vs IterVAML on our 20-state chain, tabular (matched) and aggregated (mismatched) models, value error and greedy return across sample sizes, 30 trials, and the table",
         cost: Cost::Light,
-        make: vaml_chain,
+        make: ch06::make_vaml_chain,
     },
     FigureSpec {
         name: "vaml_gaussian",
         about: "Ch. 6: MLE vs VAML vs IterVAML on our linear system where 2 of D dimensions matter, Gaussian model with per-dimension (matched) or shared (mismatched) gain, value error across n and D, 30 trials, and the table",
         cost: Cost::Light,
-        make: vaml_gaussian,
+        make: ch06::make_vaml_gaussian,
     },
     FigureSpec {
         name: "paml_closed_loop",
         about: "Ch. 7: closed loop with exact gradients on our 20-state chain: true J of the policy over model-fit + PG-step iterations, MLE vs PAML vs the true model, tabular and aggregated classes, 10 initial policies, and the table",
         cost: Cost::Light,
-        make: paml_closed_loop,
+        make: ch07::make_paml_closed_loop,
     },
     FigureSpec {
         name: "daml_comparison",
         about: "Ch. 7: MLE vs VAML vs IterVAML vs PAML on our 20-state chain (aggregated class): true J of each method's policy, value-based planners greedy, PG planners over iterations, and the table for both classes",
         cost: Cost::Light,
-        make: daml_comparison,
+        make: ch07::make_daml_comparison,
     },
     FigureSpec {
         name: "dyna_pendulum",
         about: "Ch. 5: Dyna (TRPO planning in a linear, an MLP, the true model) vs model-free TRPO at equal real steps on Pendulum-v1 (10k) and RapierPendulum-v0 (20k), 5 seeds",
         cost: Cost::Heavy,
-        make: dyna_pendulum,
+        make: ch05::make_dyna_pendulum,
     },
     FigureSpec {
         name: "dyna_mismatch",
         about: "Ch. 5: distribution mismatch of the learned pendulum models: k-step error vs k, and (θ, θ̇) after 1, 5, 20 model steps vs the true env",
         cost: Cost::Light,
-        make: dyna_mismatch,
+        make: ch05::make_dyna_mismatch,
     },
     FigureSpec {
         name: "paml_linear",
         about: "Ch. 7: MLE vs PAML on our rotating linear system (2 of 10 dimensions matter), REINFORCE planning in the model, exact true return per round, 8 seeds, and the table with one-step MSEs",
         cost: Cost::Light,
-        make: paml_linear,
+        make: ch07_linear::make_paml_linear,
     },
 ];
 
@@ -242,18 +243,6 @@ pub fn make_figures(selection: Selection, out_dir: &Path) -> Result<Vec<PathBuf>
         .map(|f| (f.make)(out_dir))
         .collect::<Result<Vec<Vec<PathBuf>>>>()?;
     Ok(per_figure.into_iter().flatten().collect())
-}
-
-fn save_text(out_dir: &Path, file: &str, text: &str) -> Result<PathBuf> {
-    let path = out_dir.join(file);
-    write_atomic(&path, text.as_bytes())?;
-    Ok(path)
-}
-
-fn save_figure(out_dir: &Path, file: &str, figure: &crate::plot::Figure) -> Result<PathBuf> {
-    let path = out_dir.join(file);
-    figure.save(&path)?;
-    Ok(path)
 }
 
 fn reinforce_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
@@ -460,60 +449,6 @@ fn ppo_ablation_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
     )
 }
 
-fn dyna_maze(out: &Path) -> Result<Vec<PathBuf>> {
-    let results = ch05::PLANNING_STEPS
-        .iter()
-        .map(|&p| Ok((p, ch05::dyna_maze_runs(&ch05::maze_config(p), 30, 50, 1)?)))
-        .collect::<Result<Vec<_>>>()?;
-    Ok(vec![
-        save_figure(out, "dyna_maze.svg", &ch05::dyna_maze_figure(&results)?)?,
-        save_text(out, "dyna_maze.md", &ch05::dyna_maze_table(&results)?)?,
-    ])
-}
-
-fn changing_maze(out: &Path, experiment: &ch05::ChangingMaze, title: &str) -> Result<Vec<PathBuf>> {
-    let results = experiment
-        .agents
-        .iter()
-        .map(|(label, config)| {
-            Ok((
-                label.clone(),
-                ch05::changing_maze_runs(experiment, config, 30, 1)?,
-            ))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let switch_at = experiment.maze.change_at().unwrap_or(experiment.steps);
-    let name = format!("dyna_{}", experiment.name);
-    Ok(vec![
-        save_figure(
-            out,
-            &format!("{name}.svg"),
-            &ch05::changing_maze_figure(title, &results)?,
-        )?,
-        save_text(
-            out,
-            &format!("{name}.md"),
-            &ch05::changing_maze_table(switch_at, &results),
-        )?,
-    ])
-}
-
-fn dyna_blocking(out: &Path) -> Result<Vec<PathBuf>> {
-    changing_maze(
-        out,
-        &ch05::blocking(),
-        "Blocking maze: the short path closes after 1000 steps (S&B Figure 8.4)",
-    )
-}
-
-fn dyna_shortcut(out: &Path) -> Result<Vec<PathBuf>> {
-    changing_maze(
-        out,
-        &ch05::shortcut(),
-        "Shortcut maze: a shorter path opens after 3000 steps (S&B Figure 8.5)",
-    )
-}
-
 fn robot_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
     robot_figures(out, "robot-cartpole")
 }
@@ -564,157 +499,5 @@ fn robot_figures(out: &Path, env_name: &str) -> Result<Vec<PathBuf>> {
             &robots::results_table(&task, &runs),
         )?,
         gif,
-    ])
-}
-
-fn vaml_chain(out: &Path) -> Result<Vec<PathBuf>> {
-    let cells = ch06::chain_sweep(&ch06::PER_PAIR, 30, 1)?;
-    Ok(vec![
-        save_figure(
-            out,
-            "vaml_chain_value.svg",
-            &ch06::chain_figure(
-                &cells,
-                "Value error on our 20-state chain (matched: tabular, mismatched: aggregated)",
-                "(1/N) Σ |V̂ − V*|",
-                |s| s.value_error,
-            )?,
-        )?,
-        save_figure(
-            out,
-            "vaml_chain_return.svg",
-            &ch06::chain_figure(
-                &cells,
-                "True return of the greedy policy on our 20-state chain",
-                "J(π̂)",
-                |s| s.greedy_return,
-            )?,
-        )?,
-        save_text(out, "vaml_chain.md", &ch06::chain_table(&cells)?)?,
-    ])
-}
-
-fn vaml_gaussian(out: &Path) -> Result<Vec<PathBuf>> {
-    let mut cells = ch06::gaussian_sweep(10, &ch06::GAUSSIAN_SAMPLES, 30, 1)?;
-    let figure = ch06::gaussian_figure(
-        &cells,
-        "Value error on our linear system, D = 10 (2 dimensions matter)",
-    )?;
-    for dim in [2, 4, 20] {
-        cells.extend(ch06::gaussian_sweep(dim, &[200], 30, 1)?);
-    }
-    Ok(vec![
-        save_figure(out, "vaml_gaussian.svg", &figure)?,
-        save_text(out, "vaml_gaussian.md", &ch06::gaussian_table(&cells)?)?,
-    ])
-}
-
-fn paml_closed_loop(out: &Path) -> Result<Vec<PathBuf>> {
-    use ch07::Planner;
-    let planners = [Planner::Mle, Planner::Paml, Planner::TrueModel];
-    let cells = ch07::closed_loop_sweep(&planners, ch07::ITERATIONS, ch07::RUNS, 1)?;
-    Ok(vec![
-        save_figure(
-            out,
-            "paml_closed_loop.svg",
-            &ch07::closed_loop_figure(
-                &cells,
-                "Closed loop with exact gradients on our 20-state chain: MLE vs PAML",
-            )?,
-        )?,
-        save_text(
-            out,
-            "paml_closed_loop.md",
-            &ch07::closed_loop_table(&cells)?,
-        )?,
-    ])
-}
-
-fn daml_comparison(out: &Path) -> Result<Vec<PathBuf>> {
-    use ch07::Planner;
-    let planners = [
-        Planner::Mle,
-        Planner::Vaml,
-        Planner::Paml,
-        Planner::TrueModel,
-    ];
-    let cells = ch07::closed_loop_sweep(&planners, ch07::ITERATIONS, ch07::RUNS, 1)?;
-    let rows = ch07::comparison(&cells)?;
-    Ok(vec![
-        save_figure(
-            out,
-            "daml_comparison.svg",
-            &ch07::comparison_figure(
-                &cells,
-                &rows,
-                "aggregated",
-                "True return on our 20-state chain, aggregated model: MLE vs VAML vs IterVAML vs PAML",
-            )?,
-        )?,
-        save_text(out, "daml_comparison.md", &ch07::comparison_table(&rows)?)?,
-    ])
-}
-
-/// Real-step budgets of the continuous Dyna comparison: the classic pendulum is solved by the
-/// perfect model in about 5k real steps, the rapier one needs about twice as many.
-const DYNA_PENDULUM_BUDGETS: [(&str, usize, &str); 2] = [
-    ("pendulum", 10_000, "Pendulum-v1"),
-    ("robot-pendulum", 20_000, "RapierPendulum-v0"),
-];
-
-fn dyna_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
-    let seeds = [1, 2, 3, 4, 5];
-    let mut files = Vec::new();
-    for (env, steps, id) in DYNA_PENDULUM_BUDGETS {
-        let results = ch05::dyna_pg_compare(env, &seeds, steps)?;
-        let name = format!("dyna_{}", env.replace('-', "_"));
-        files.push(save_figure(
-            out,
-            &format!("{name}.svg"),
-            &ch05::dyna_pg_figure(
-                &format!("Dyna vs model-free TRPO on {id} (equal real steps)"),
-                &results,
-            )?,
-        )?);
-        files.push(save_text(
-            out,
-            &format!("{name}.md"),
-            &ch05::dyna_pg_table(&seeds, steps, &results),
-        )?);
-    }
-    Ok(files)
-}
-
-fn dyna_mismatch(out: &Path) -> Result<Vec<PathBuf>> {
-    let m = ch05::model_mismatch("pendulum", &[1, 2, 3, 4, 5], 30)?;
-    Ok(vec![
-        save_figure(
-            out,
-            "dyna_mismatch_error.svg",
-            &ch05::mismatch_error_figure(
-                "k-step prediction error of the learned models (Pendulum-v1)",
-                &m,
-            )?,
-        )?,
-        save_figure(
-            out,
-            "dyna_mismatch_states.svg",
-            &ch05::mismatch_states_figure(
-                "(θ, θ̇) after k steps of the policy: true env vs the models",
-                &m,
-            )?,
-        )?,
-        save_text(out, "dyna_mismatch.md", &ch05::mismatch_table(&m))?,
-    ])
-}
-
-fn paml_linear(out: &Path) -> Result<Vec<PathBuf>> {
-    let cmp = ch07_linear::compare(
-        &crate::mbrl::paml_linear::PamlLinearConfig::default(),
-        &ch07_linear::FIGURE_SEEDS,
-    )?;
-    Ok(vec![
-        save_figure(out, "paml_linear.svg", &ch07_linear::figure(&cmp)?)?,
-        save_text(out, "paml_linear.md", &ch07_linear::table(&cmp))?,
     ])
 }

@@ -20,9 +20,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::env::tabular::FiniteMdp;
+use crate::env::tabular::{chain, FiniteMdp, CHAIN_BLOCKS, CHAIN_STATES};
 use crate::error::{Error, Result};
-use crate::exact::q_from_v;
+use crate::exact::{expected_return, greedy_policy, q_from_v, value_iteration};
 use crate::mbrl::model::{
     BlockClass, BlockModel, ContinuousData, LinearGaussianClass, LinearGaussianModel,
     TransitionCounts,
@@ -173,4 +173,94 @@ pub fn itervaml_gaussian(
         });
     }
     Ok(steps)
+}
+
+/// IterVAML's iterations on the chain ([`chain`], `γ = 0.9`): `γ^K ≤ 10⁻⁵` of the initial error
+/// is left (`0.9^110 ≈ 9·10⁻⁶`).
+pub const CHAIN_ITERATIONS: usize = 110;
+
+/// An IterVAML run on the chain ([`chain`]): `per_pair` sampled transitions per pair from
+/// `seed`, a class of `blocks` contiguous blocks (20: tabular), `iterations` IterVAML steps.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ChainRunConfig {
+    /// Seed of the data draw.
+    pub seed: u64,
+    /// Transitions per state-action pair.
+    pub per_pair: usize,
+    /// Blocks of the model class (1 to 20; 20 is the tabular class).
+    pub blocks: usize,
+    /// IterVAML iterations `K`.
+    pub iterations: usize,
+}
+
+impl Default for ChainRunConfig {
+    /// Seed 1, 8 transitions per pair, the aggregated class ([`CHAIN_BLOCKS`] blocks),
+    /// [`CHAIN_ITERATIONS`] iterations.
+    fn default() -> Self {
+        ChainRunConfig {
+            seed: 1,
+            per_pair: 8,
+            blocks: CHAIN_BLOCKS,
+            iterations: CHAIN_ITERATIONS,
+        }
+    }
+}
+
+/// One IterVAML iteration of a [`ChainRunConfig`] run, as `metrics.csv` records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainRunLog {
+    /// `k`, from 0.
+    pub iteration: usize,
+    /// The step-`k` loss `(1/n) Σ_i |V_k(X'_i) − (P̂_k V_k)(X_i, A_i)|²` of the IterVAML model.
+    pub loss: f64,
+    /// The same loss of the MLE model of the class.
+    pub mle_loss: f64,
+    /// `(1/N) Σ_x |V_{k+1}(x) − V*(x)|`.
+    pub value_error: f64,
+    /// The true return of the policy greedy in `Q_{k+1}`.
+    pub greedy_return: f64,
+}
+
+impl crate::runlog::MetricsRow for ChainRunLog {
+    fn header() -> &'static [&'static str] {
+        &[
+            "iteration",
+            "loss",
+            "mle_loss",
+            "value_error",
+            "greedy_return",
+        ]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.loss,
+            self.mle_loss,
+            self.value_error,
+            self.greedy_return,
+        ]
+    }
+}
+
+/// Runs IterVAML on the chain as `config` says and logs every iteration.
+pub fn run_on_chain(config: &ChainRunConfig) -> Result<Vec<ChainRunLog>> {
+    crate::error::check_at_least("per_pair", config.per_pair, 1)?;
+    let mdp = chain();
+    let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
+    let data = TransitionCounts::sample(&mdp, config.per_pair, &mut crate::seeded(config.seed));
+    let (v_star, _) = value_iteration(&mdp, 1e-10, 100_000)?;
+    let mle = class.fit_mle(&data)?;
+    itervaml(&mdp, &class, &data, config.iterations)?
+        .iter()
+        .enumerate()
+        .map(|(k, step)| {
+            Ok(ChainRunLog {
+                iteration: k,
+                loss: itervaml_loss(&step.model, &data, &step.v)?,
+                mle_loss: itervaml_loss(&mle, &data, &step.v)?,
+                value_error: (greedy_value(&step.q) - &v_star).abs().mean(),
+                greedy_return: expected_return(&mdp, &greedy_policy(&step.q))?,
+            })
+        })
+        .collect()
 }

@@ -7,12 +7,15 @@
 //! [`FiniteMdp`]) or are drawn at random with [`FiniteMdp::random`]. [`Featurized`] shows a finite
 //! MDP to a policy through a feature table, e.g. one-hot, or the short corridor's one constant
 //! feature ([`short_corridor`]). [`GridMaze`] holds Sutton & Barto's Dyna, blocking and shortcut
-//! mazes (chapter 5), both as an env and as a [`FiniteMdp`].
+//! mazes (chapter 5), both as an env and as a [`FiniteMdp`]; [`chain`] is the 20-state chain of
+//! chapters 6 and 7.
 
+mod chain;
 mod features;
 mod finite_mdp;
 mod maze;
 
+pub use chain::{chain, chain_features, CHAIN_BLOCKS, CHAIN_FEATURES, CHAIN_GAMMA, CHAIN_STATES};
 pub use features::{short_corridor, short_corridor_value, Featurized, SHORT_CORRIDOR_MAX_STEPS};
 pub use finite_mdp::{FiniteMdp, FiniteMdpSpec};
 pub use maze::{GridMaze, MAZE_ACTIONS};

@@ -59,6 +59,12 @@
 //!
 //! The derivation needs `M` invertible for every model, so this module takes continuing tasks
 //! (`γ < 1`, no terminal states), like the chain of chapter 6.
+//!
+//! # The closed loop
+//!
+//! [`ClosedLoop`] alternates a model fit and exact policy-gradient steps in the model on any
+//! finite MDP and class, MLE, VAML, PAML or the true model as the planner's world;
+//! [`run_on_chain`] runs PAML against MLE on the chain of chapters 6 and 7.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -67,6 +73,14 @@ use crate::env::tabular::FiniteMdp;
 use crate::error::{Error, Result};
 use crate::exact::{logit_gradient, policy_evaluation, policy_matrix_and_reward, q_from_v};
 use crate::mbrl::model::{BlockClass, BlockModel};
+
+mod closed_loop;
+
+pub use closed_loop::{
+    initial_logits, run_on_chain, ChainRunConfig, ChainRunLog, ClosedLoop, ClosedLoopRun, Planner,
+    CHAIN_ITERATIONS, INIT_SCALE, PAML_FIRST_FIT_STEPS, PAML_FIT_STEPS, PAML_START_FLOOR, PG_LR,
+    PG_STEPS,
+};
 
 /// A [`BlockClass`] model parameterized by softmax logits: `q_{x,a} = softmax(w_{x,a})`.
 #[derive(Debug, Clone, PartialEq)]

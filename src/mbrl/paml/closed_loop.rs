@@ -1,0 +1,244 @@
+//! PAML in closed loop with exact gradients on any finite MDP and [`BlockClass`]: every outer
+//! iteration fits the model for the current policy, then takes [`PG_STEPS`] exact
+//! policy-gradient steps *computed in the model*, and records the policy's *true* `J`. The
+//! planners differ only in the model they plan in ([`Planner`]): MLE's and VAML's, fitted once
+//! (on population counts they do not depend on the policy), PAML's, refitted to the target
+//! gradient at every policy and warm-started from the previous fit, or the true MDP.
+//! [`run_on_chain`] is the chapter's run on the 20-state chain ([`crate::env::tabular::chain()`]).
+
+use nalgebra::DMatrix;
+use rand::RngExt;
+
+use super::{fit_paml, softmax_policy, PamlFitConfig, SoftmaxBlockModel};
+use crate::env::tabular::CHAIN_STATES;
+use crate::env::tabular::{chain, chain_features, FiniteMdp, CHAIN_BLOCKS, CHAIN_FEATURES};
+use crate::error::Result;
+use crate::exact::{expected_return, logit_gradient};
+use crate::mbrl::model::{BlockClass, TransitionCounts};
+use crate::mbrl::vaml::fit_vaml;
+
+/// Policy-gradient steps in the model per outer iteration.
+pub const PG_STEPS: usize = 1;
+/// The policy's learning rate on its logits, `z ← z + lr ∇_z J_P̂`.
+pub const PG_LR: f64 = 5.0;
+/// PAML's gradient-descent steps per refit (warm-started, so a few dozen suffice to follow the
+/// policy).
+pub const PAML_FIT_STEPS: usize = 40;
+/// PAML's first fit of a run starts from the (floored) MLE, further from the target than a warm
+/// start, and gets this many steps.
+pub const PAML_FIRST_FIT_STEPS: usize = 400;
+/// The floor PAML's first logits put under the MLE's zeros (`w = ln max(q̂_MLE, 0.01)`), so
+/// every block starts reachable (a logit at `−∞` would have a zero gradient forever).
+pub const PAML_START_FLOOR: f64 = 0.01;
+/// The initial policy's logits are uniform in `[−INIT_SCALE, INIT_SCALE]`.
+pub const INIT_SCALE: f64 = 1.0;
+/// Outer iterations of the chapter's closed loop on the chain.
+pub const CHAIN_ITERATIONS: usize = 40;
+
+/// Where the policy-gradient planner gets its gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Planner {
+    /// In the class's MLE model, fitted once.
+    Mle,
+    /// In the class's VAML model ([`ClosedLoop::vaml_features`]), fitted once.
+    Vaml,
+    /// In a PAML model refitted for every policy.
+    Paml,
+    /// In the true MDP (the reference: what every model tries to reproduce).
+    TrueModel,
+}
+
+impl Planner {
+    /// The name in figures and tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Planner::Mle => "MLE",
+            Planner::Vaml => "VAML",
+            Planner::Paml => "PAML",
+            Planner::TrueModel => "true model",
+        }
+    }
+}
+
+/// One closed-loop run: the true `J` of the policy before the first and after every outer
+/// iteration (`iterations + 1` values), and the model-fitting cost in loss evaluations
+/// (0 for a model fitted in closed form).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoopRun {
+    /// `J_P(π_t)`, `t = 0..=iterations`.
+    pub true_return: Vec<f64>,
+    /// PAML's loss evaluations over the run (0 for the other planners).
+    pub fit_evaluations: usize,
+    /// PAML's loss after each refit (empty for the other planners).
+    pub paml_loss: Vec<f64>,
+}
+
+/// The initial policy logits of run `seed`: uniform in `[−INIT_SCALE, INIT_SCALE]`.
+pub fn initial_logits(n_states: usize, n_actions: usize, seed: u64) -> DMatrix<f64> {
+    let mut rng = crate::seeded(seed);
+    DMatrix::from_fn(n_states, n_actions, |_, _| {
+        INIT_SCALE * (2.0 * rng.random::<f64>() - 1.0)
+    })
+}
+
+/// What a closed loop runs on: the true MDP, the model class, the data the models are fitted on,
+/// where PAML's target gradient comes from, and VAML's value features.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop<'a> {
+    /// The true MDP: the recorded returns are its, the true model's planner plans in it, and
+    /// every model takes its rewards, discount and start.
+    pub mdp: &'a FiniteMdp,
+    /// The model class.
+    pub class: &'a BlockClass,
+    /// The transitions the MLE and VAML models (and PAML's first logits, from the MLE) are
+    /// fitted on.
+    pub data: TransitionCounts,
+    /// Where PAML's target gradient `∇_z J(π)` is computed: `None` for the true `mdp` (exact
+    /// gradients), or e.g. the tabular MLE model of the data for the data version.
+    pub gradient_world: Option<FiniteMdp>,
+    /// VAML's value class `F = {wᵀφ}`: the `N × d` feature table `φ`.
+    pub vaml_features: DMatrix<f64>,
+}
+
+impl<'a> ClosedLoop<'a> {
+    /// Exact gradients: the models fitted on population counts (`n(x,a,x') ∝ P(x'|x,a)`) and
+    /// PAML's target the true `∇_z J_P(π)`.
+    pub fn exact(mdp: &'a FiniteMdp, class: &'a BlockClass, vaml_features: DMatrix<f64>) -> Self {
+        ClosedLoop {
+            mdp,
+            class,
+            data: TransitionCounts::expected(mdp, 1.0),
+            gradient_world: None,
+            vaml_features,
+        }
+    }
+
+    // ANCHOR: closed_loop
+    /// The closed loop of `planner` from the initial logits of `seed`: every outer iteration
+    /// (1) fits the model (PAML: [`fit_paml`] to the target `∇_z J(π)`, warm-started, at most
+    /// [`PAML_FIT_STEPS`] steps, [`PAML_FIRST_FIT_STEPS`] for the first), (2) takes
+    /// [`PG_STEPS`] steps `z ← z + PG_LR ∇_z J_P̂(π_z)` in the model, (3) records the true
+    /// `J_P(π_z)`.
+    pub fn run(&self, planner: Planner, iterations: usize, seed: u64) -> Result<ClosedLoopRun> {
+        let (mdp, class, data) = (self.mdp, self.class, &self.data);
+        let gradient_world = self.gradient_world.as_ref().unwrap_or(mdp);
+        let (n, na) = (mdp.n_states(), mdp.n_actions());
+        let mle = class.fit_mle(data)?;
+        let fixed_model = match planner {
+            Planner::Mle => Some(mle.to_mdp(mdp)?),
+            Planner::Vaml => Some(fit_vaml(class, data, &self.vaml_features)?.to_mdp(mdp)?),
+            Planner::TrueModel => Some(mdp.clone()),
+            Planner::Paml => None,
+        };
+        let mut paml = SoftmaxBlockModel::from_model(&mle, na, PAML_START_FLOOR)?;
+        let fit_config = |t: usize| PamlFitConfig {
+            max_iters: if t == 0 {
+                PAML_FIRST_FIT_STEPS
+            } else {
+                PAML_FIT_STEPS
+            },
+            ..PamlFitConfig::default()
+        };
+        let mut z = initial_logits(n, na, seed);
+        let mut run = ClosedLoopRun {
+            true_return: vec![expected_return(mdp, &softmax_policy(&z))?],
+            fit_evaluations: 0,
+            paml_loss: Vec::new(),
+        };
+        for t in 0..iterations {
+            // (1) The model the planner uses for this iteration.
+            let model_mdp = match &fixed_model {
+                Some(m) => m.clone(),
+                None => {
+                    let pi = softmax_policy(&z);
+                    let target = logit_gradient(gradient_world, &pi)?;
+                    let fit = fit_paml(&paml, mdp, &pi, &target, &fit_config(t))?;
+                    run.fit_evaluations += fit.evaluations;
+                    run.paml_loss
+                        .push(*fit.losses.last().expect("a fit has a loss"));
+                    paml = fit.model;
+                    paml.to_mdp(mdp)?
+                }
+            };
+            // (2) Policy-gradient steps computed in the model.
+            for _ in 0..PG_STEPS {
+                z += logit_gradient(&model_mdp, &softmax_policy(&z))? * PG_LR;
+            }
+            // (3) The policy's true return.
+            run.true_return
+                .push(expected_return(mdp, &softmax_policy(&z))?);
+        }
+        Ok(run)
+    }
+    // ANCHOR_END: closed_loop
+}
+
+/// A closed-loop run on the chain ([`chain()`]) from the initial policy of `seed`, with a class
+/// of `blocks` contiguous blocks (20: tabular) and `iterations` outer iterations, PAML and MLE
+/// side by side.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ChainRunConfig {
+    /// Seed of the initial policy's logits.
+    pub seed: u64,
+    /// Blocks of the model class (1 to 20; 20 is the tabular class).
+    pub blocks: usize,
+    /// Outer iterations (model fit + [`PG_STEPS`] policy-gradient steps in the model).
+    pub iterations: usize,
+}
+
+impl Default for ChainRunConfig {
+    /// Seed 1, the aggregated class ([`CHAIN_BLOCKS`] blocks), [`CHAIN_ITERATIONS`] iterations.
+    fn default() -> Self {
+        ChainRunConfig {
+            seed: 1,
+            blocks: CHAIN_BLOCKS,
+            iterations: CHAIN_ITERATIONS,
+        }
+    }
+}
+
+/// One outer iteration of a [`ChainRunConfig`] run, as `metrics.csv` records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainRunLog {
+    /// `t`, from 1 (row `t` is after the `t`-th model fit and policy step).
+    pub iteration: usize,
+    /// The true `J` of the PAML planner's policy.
+    pub paml_return: f64,
+    /// The true `J` of the MLE planner's policy (same initial policy).
+    pub mle_return: f64,
+    /// PAML's loss after this iteration's refit.
+    pub paml_loss: f64,
+}
+
+impl crate::runlog::MetricsRow for ChainRunLog {
+    fn header() -> &'static [&'static str] {
+        &["iteration", "paml_return", "mle_return", "paml_loss"]
+    }
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.iteration as f64,
+            self.paml_return,
+            self.mle_return,
+            self.paml_loss,
+        ]
+    }
+}
+
+/// Runs the exact-gradient closed loop on the chain as `config` says, PAML and MLE from the same
+/// initial policy, and logs every outer iteration.
+pub fn run_on_chain(config: &ChainRunConfig) -> Result<Vec<ChainRunLog>> {
+    crate::error::check_at_least("iterations", config.iterations, 1)?;
+    let mdp = chain();
+    let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
+    let task = ClosedLoop::exact(&mdp, &class, chain_features(CHAIN_STATES, CHAIN_FEATURES));
+    let paml = task.run(Planner::Paml, config.iterations, config.seed)?;
+    let mle = task.run(Planner::Mle, config.iterations, config.seed)?;
+    Ok((0..config.iterations)
+        .map(|t| ChainRunLog {
+            iteration: t + 1,
+            paml_return: paml.true_return[t + 1],
+            mle_return: mle.true_return[t + 1],
+            paml_loss: paml.paml_loss[t],
+        })
+        .collect())
+}
