@@ -108,21 +108,22 @@ pub struct IterVamlArgs {
 /// IterVAML on chapter 6's chain. Writes metrics.csv (one row per iteration: the IterVAML and
 /// MLE step losses, the value error, the greedy policy's true return) and summary.json.
 pub fn train_itervaml(args: &IterVamlArgs) -> CliResult {
-    use rlbook::experiments::ch06;
-    let config = ch06::IterVamlRunConfig {
-        seed: args.common.seed.unwrap_or(1),
-        per_pair: args.per_pair.unwrap_or(8),
-        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
-        iterations: args.iters.unwrap_or(ch06::ITERVAML_ITERATIONS),
+    use rlbook::mbrl::itervaml::{run_on_chain, ChainRunConfig};
+    let d = ChainRunConfig::default();
+    let config = ChainRunConfig {
+        seed: args.common.seed.unwrap_or(d.seed),
+        per_pair: args.per_pair.unwrap_or(d.per_pair),
+        blocks: args.blocks.unwrap_or(d.blocks),
+        iterations: args.iters.unwrap_or(d.iterations),
     };
     let out = args.common.out_dir();
     let started = std::time::Instant::now();
-    let logs = ch06::itervaml_chain_run(&config)?;
+    let logs = run_on_chain(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
     let (value_error, greedy_return) = logs
         .last()
         .map_or((f64::NAN, f64::NAN), |l| (l.value_error, l.greedy_return));
-    let samples = config.per_pair * ch06::CHAIN_STATES * 2;
+    let samples = config.per_pair * rlbook::env::tabular::CHAIN_STATES * 2;
     write_run(
         &out,
         "itervaml",
@@ -160,15 +161,16 @@ pub struct PamlArgs {
 /// metrics.csv (one row per iteration: both policies' true returns and PAML's loss) and
 /// summary.json.
 pub fn train_paml(args: &PamlArgs) -> CliResult {
-    use rlbook::experiments::{ch06, ch07};
-    let config = ch07::PamlRunConfig {
-        seed: args.common.seed.unwrap_or(1),
-        blocks: args.blocks.unwrap_or(ch06::CHAIN_BLOCKS),
-        iterations: args.iters.unwrap_or(ch07::ITERATIONS),
+    use rlbook::mbrl::paml::{run_on_chain, ChainRunConfig};
+    let d = ChainRunConfig::default();
+    let config = ChainRunConfig {
+        seed: args.common.seed.unwrap_or(d.seed),
+        blocks: args.blocks.unwrap_or(d.blocks),
+        iterations: args.iters.unwrap_or(d.iterations),
     };
     let out = args.common.out_dir();
     let started = std::time::Instant::now();
-    let logs = ch07::paml_chain_run(&config)?;
+    let logs = run_on_chain(&config)?;
     let wall_s = started.elapsed().as_secs_f64();
     let last = logs.last().map_or((f64::NAN, f64::NAN, f64::NAN), |l| {
         (l.paml_return, l.mle_return, l.paml_loss)
