@@ -761,7 +761,9 @@ fn metrics_without_wall_time(dir: &std::path::Path) -> Vec<String> {
 fn saved_policy(dir: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // PPO's checkpoint holds its state beside its envs' snapshots.
     let state = &json["state"];
+    let state = state.get("state").unwrap_or(state);
     state
         .get("policy")
         .cloned()
@@ -809,4 +811,68 @@ fn trpo_paused_and_resumed_equals_one_run() {
         &["--env", "cartpole", "--steps", "3000", "--seed", "3"],
         "1500",
     );
+}
+
+#[test]
+fn ppo_paused_and_resumed_equals_one_run_on_cartpole() {
+    assert_pause_and_resume_is_bitwise(
+        "ppo",
+        &["--env", "cartpole", "--steps", "40000", "--seed", "3"],
+        "20000",
+    );
+}
+
+#[test]
+fn ppo_paused_and_resumed_equals_one_run_on_pendulum() {
+    assert_pause_and_resume_is_bitwise(
+        "ppo",
+        &["--env", "pendulum", "--steps", "40960", "--seed", "3"],
+        "20480",
+    );
+}
+
+#[test]
+fn ppo_resume_refuses_a_budget_that_changes_the_learning_rate_schedule() {
+    let out = temp_dir("ppo-anneal");
+    let o = rlbook(&[
+        "train",
+        "ppo",
+        "--steps",
+        "2048",
+        "--stop-at",
+        "512",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_refused(
+        &[
+            "train",
+            "ppo",
+            "--resume",
+            out.to_str().unwrap(),
+            "--steps",
+            "4096",
+        ],
+        "total_steps = 4096",
+    );
+    assert_refused(
+        &[
+            "train",
+            "ppo",
+            "--resume",
+            out.to_str().unwrap(),
+            "--ent-coef",
+            "0",
+        ],
+        "--ent-coef = given with --resume",
+    );
+    assert_refused(
+        &["train", "reinforce", "--resume", out.to_str().unwrap()],
+        "the run to resume is a ppo run",
+    );
+    // The paused run's policy evaluates.
+    let o = rlbook(&["eval", out.to_str().unwrap(), "--episodes", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(out);
 }

@@ -103,7 +103,7 @@ pub fn eval(
                 obs_norm: None,
             }
         }
-        "ppo" => checkpoint::load::<TrainedPolicy>(&file, "ppo")?,
+        "ppo" => rlbook::pg::ppo::load_trained_policy(&file)?,
         other => {
             return Err(Error::invalid(
                 "algorithm",

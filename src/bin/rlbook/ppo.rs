@@ -1,13 +1,15 @@
 //! `rlbook train ppo`: its flags and its run.
 
+use std::path::Path;
+
 use clap::Args;
 use rlbook::checkpoint;
-use rlbook::env;
-use rlbook::pg::ppo::PpoConfig;
+use rlbook::error::Result;
+use rlbook::pg::ppo::{Ppo, PpoConfig, PpoRun};
 use rlbook::presets;
 use rlbook::runlog::write_run;
 
-use crate::driver::progress_bar;
+use crate::driver::{self, CheckpointArgs, Resumable};
 use crate::train::Common;
 use crate::CliResult;
 
@@ -76,9 +78,37 @@ pub struct PpoArgs {
     anneal_lr: Option<bool>,
     #[command(flatten)]
     common: Common,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
 }
 
 impl PpoArgs {
+    /// Each configuration flag with whether it was given: refused with `--resume`.
+    fn config_flags(&self) -> [(&'static str, bool); 20] {
+        [
+            ("--env", self.env.is_some()),
+            ("--seed", self.common.seed.is_some()),
+            ("--lr", self.lr.is_some()),
+            ("--gamma", self.gamma.is_some()),
+            ("--gae-lambda", self.gae_lambda.is_some()),
+            ("--hidden", self.hidden.is_some()),
+            ("--num-envs", self.num_envs.is_some()),
+            ("--num-steps", self.num_steps.is_some()),
+            ("--num-minibatches", self.num_minibatches.is_some()),
+            ("--update-epochs", self.update_epochs.is_some()),
+            ("--clip-coef", self.clip_coef.is_some()),
+            ("--ent-coef", self.ent_coef.is_some()),
+            ("--vf-coef", self.vf_coef.is_some()),
+            ("--max-grad-norm", self.max_grad_norm.is_some()),
+            ("--target-kl", self.target_kl.is_some()),
+            ("--norm-adv", self.norm_adv.is_some()),
+            ("--clip-vloss", self.clip_vloss.is_some()),
+            ("--norm-obs", self.norm_obs.is_some()),
+            ("--norm-reward", self.norm_reward.is_some()),
+            ("--anneal-lr", self.anneal_lr.is_some()),
+        ]
+    }
+
     /// The configuration: [`presets::ppo`] for the env with the flags given.
     fn config(&self) -> PpoConfig {
         let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
@@ -110,43 +140,91 @@ impl PpoArgs {
     }
 }
 
-/// PPO for `--steps` total steps. Writes metrics.csv, summary.json and checkpoint.json (the
-/// final policy with its observation normalizer, for `rlbook eval`).
+/// PPO for `--steps` total steps, fresh or resumed. Writes metrics.csv, summary.json and
+/// checkpoint.json (the whole run, for `--resume` and `rlbook eval`).
 pub fn train_ppo(args: &PpoArgs) -> CliResult {
-    let config = args.config();
-    config.validate()?;
-    env::make(&config.env)?;
-    let out = args.common.out_dir();
-    let bar = progress_bar(config.total_steps as u64);
-    let run = rlbook::pg::ppo::train(&config, &mut |log| {
-        bar.set_position(log.env_steps as u64);
-        bar.set_message(format!("return {:.1}", log.mean_return));
-    })?;
-    bar.finish_and_clear();
-    let final_return = run.final_return();
-    let (env_steps, wall_s) = run
-        .logs
-        .last()
-        .map_or((0, 0.0), |l| (l.env_steps, l.wall_s));
-    checkpoint::save(
-        &out.join(checkpoint::FILE_NAME),
-        "ppo",
-        &run.trained_policy(),
-    )?;
-    write_run(
-        &out,
-        "ppo",
-        &run.logs,
-        &run.config,
-        final_return,
-        env_steps,
-        wall_s,
-    )?;
-    println!(
-        "ppo on {}: final mean return {final_return:.1} after {env_steps} env steps in \
-         {wall_s:.1} s -> {}",
-        run.config.env,
-        out.display()
-    );
-    Ok(())
+    let checkpoint = &args.checkpoint;
+    if let Some(dir) = &checkpoint.resume {
+        driver::refuse_config_flags(&args.config_flags(), "--steps")?;
+        let mut agent: Ppo = driver::resume(dir, "ppo")?;
+        if let Some(steps) = args.steps {
+            agent.set_total_steps(steps)?;
+        }
+        let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
+        return driver::drive(agent, &out, checkpoint);
+    }
+    driver::drive(
+        Ppo::new(&args.config())?,
+        &args.common.out_dir(),
+        checkpoint,
+    )
+}
+
+/// The run so far as a [`PpoRun`], for its final return.
+fn run_so_far(agent: &Ppo) -> PpoRun {
+    let s = agent.state();
+    PpoRun {
+        policy: s.policy.clone(),
+        value: s.value.clone(),
+        obs_norm: s.obs_norm.clone(),
+        logs: s.logs.clone(),
+        config: s.config.clone(),
+    }
+}
+
+impl Resumable for Ppo {
+    fn algorithm(&self) -> &'static str {
+        "ppo"
+    }
+
+    fn resume(path: &Path) -> Result<Self> {
+        Ppo::resume(path)
+    }
+
+    fn update(&mut self) -> Result<String> {
+        Ok(format!("return {:.1}", Ppo::update(self)?.mean_return))
+    }
+
+    fn is_done(&self) -> bool {
+        Ppo::is_done(self)
+    }
+
+    fn updates(&self) -> usize {
+        self.state().iteration
+    }
+
+    fn env_steps(&self) -> usize {
+        Ppo::env_steps(self)
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (
+            Ppo::env_steps(self) as u64,
+            self.config().total_steps as u64,
+        )
+    }
+
+    fn save_run(&self, out: &Path) -> Result<()> {
+        self.save(&out.join(checkpoint::FILE_NAME))?;
+        write_run(
+            out,
+            "ppo",
+            self.logs(),
+            self.config(),
+            run_so_far(self).final_return(),
+            Ppo::env_steps(self),
+            self.logs().last().map_or(0.0, |l| l.wall_s),
+        )
+    }
+
+    fn summary(&self, out: &Path) -> Result<String> {
+        Ok(format!(
+            "ppo on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
+            self.config().env,
+            run_so_far(self).final_return(),
+            Ppo::env_steps(self),
+            self.logs().last().map_or(0.0, |l| l.wall_s),
+            out.display()
+        ))
+    }
 }
