@@ -207,7 +207,7 @@ impl Default for ChainRunConfig {
 }
 
 /// One IterVAML iteration of a [`ChainRunConfig`] run, as `metrics.csv` records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ChainRunLog {
     /// `k`, from 0.
     pub iteration: usize,
@@ -219,27 +219,6 @@ pub struct ChainRunLog {
     pub value_error: f64,
     /// The true return of the policy greedy in `Q_{k+1}`.
     pub greedy_return: f64,
-}
-
-impl crate::runlog::MetricsRow for ChainRunLog {
-    fn header() -> &'static [&'static str] {
-        &[
-            "iteration",
-            "loss",
-            "mle_loss",
-            "value_error",
-            "greedy_return",
-        ]
-    }
-    fn values(&self) -> Vec<f64> {
-        vec![
-            self.iteration as f64,
-            self.loss,
-            self.mle_loss,
-            self.value_error,
-            self.greedy_return,
-        ]
-    }
 }
 
 /// Runs IterVAML on the chain as `config` says and logs every iteration.

@@ -198,7 +198,7 @@ impl Default for ChainRunConfig {
 }
 
 /// One outer iteration of a [`ChainRunConfig`] run, as `metrics.csv` records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ChainRunLog {
     /// `t`, from 1 (row `t` is after the `t`-th model fit and policy step).
     pub iteration: usize,
@@ -208,20 +208,6 @@ pub struct ChainRunLog {
     pub mle_return: f64,
     /// PAML's loss after this iteration's refit.
     pub paml_loss: f64,
-}
-
-impl crate::runlog::MetricsRow for ChainRunLog {
-    fn header() -> &'static [&'static str] {
-        &["iteration", "paml_return", "mle_return", "paml_loss"]
-    }
-    fn values(&self) -> Vec<f64> {
-        vec![
-            self.iteration as f64,
-            self.paml_return,
-            self.mle_return,
-            self.paml_loss,
-        ]
-    }
 }
 
 /// Runs the exact-gradient closed loop on the chain as `config` says, PAML and MLE from the same
