@@ -876,3 +876,37 @@ fn ppo_resume_refuses_a_budget_that_changes_the_learning_rate_schedule() {
     assert!(o.status.success(), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(out);
 }
+
+#[test]
+fn ppo_on_an_env_that_cannot_be_snapshot_saves_its_policy_for_eval() {
+    let out = temp_dir("ppo-hopper");
+    let o = rlbook(&[
+        "train",
+        "ppo",
+        "--env",
+        "robot-hopper",
+        "--steps",
+        "4096",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = rlbook(&["eval", out.to_str().unwrap(), "--episodes", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("ppo on RapierHopper-v0"),
+        "{}",
+        stdout(&o)
+    );
+    assert_refused(
+        &["train", "ppo", "--resume", out.to_str().unwrap()],
+        "holds only the trained policy",
+    );
+    assert_refused(
+        &["train", "ppo", "--env", "robot-hopper", "--stop-at", "2048"],
+        "--stop-at = robot-hopper: cannot resume",
+    );
+    let _ = std::fs::remove_dir_all(out);
+}

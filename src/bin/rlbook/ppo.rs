@@ -4,7 +4,8 @@ use std::path::Path;
 
 use clap::Args;
 use rlbook::checkpoint;
-use rlbook::error::Result;
+use rlbook::env;
+use rlbook::error::{Error, Result};
 use rlbook::pg::ppo::{Ppo, PpoConfig, PpoRun};
 use rlbook::presets;
 use rlbook::runlog::write_run;
@@ -141,89 +142,120 @@ impl PpoArgs {
 }
 
 /// PPO for `--steps` total steps, fresh or resumed. Writes metrics.csv, summary.json and
-/// checkpoint.json (the whole run, for `--resume` and `rlbook eval`).
+/// checkpoint.json: the whole run, for `--resume` and `rlbook eval` — or, on an env that cannot
+/// be snapshot (the hopper), only the trained policy, for `rlbook eval`.
 pub fn train_ppo(args: &PpoArgs) -> CliResult {
     let checkpoint = &args.checkpoint;
     if let Some(dir) = &checkpoint.resume {
         driver::refuse_config_flags(&args.config_flags(), "--steps")?;
-        let mut agent: Ppo = driver::resume(dir, "ppo")?;
+        let mut agent: PpoAgent = driver::resume(dir, "ppo")?;
         if let Some(steps) = args.steps {
-            agent.set_total_steps(steps)?;
+            agent.ppo.set_total_steps(steps)?;
         }
         let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
         return driver::drive(agent, &out, checkpoint);
     }
-    driver::drive(
-        Ppo::new(&args.config())?,
-        &args.common.out_dir(),
-        checkpoint,
-    )
+    let config = args.config();
+    let resumable = env::make(&config.env)?.snapshot().map(|_| ());
+    if let (Err(e), Some(_)) = (&resumable, checkpoint.stop_at) {
+        return Err(Error::invalid("--stop-at", config.env, format!("cannot resume: {e}")).into());
+    }
+    let agent = PpoAgent {
+        ppo: Ppo::new(&config)?,
+        resumable: resumable.is_ok(),
+    };
+    driver::drive(agent, &args.common.out_dir(), checkpoint)
 }
 
-/// The run so far as a [`PpoRun`], for its final return.
-fn run_so_far(agent: &Ppo) -> PpoRun {
-    let s = agent.state();
-    PpoRun {
-        policy: s.policy.clone(),
-        value: s.value.clone(),
-        obs_norm: s.obs_norm.clone(),
-        logs: s.logs.clone(),
-        config: s.config.clone(),
+/// A PPO run for the driver, and whether its envs can be snapshot for a resumable checkpoint.
+struct PpoAgent {
+    ppo: Ppo,
+    resumable: bool,
+}
+
+impl PpoAgent {
+    /// The run so far as a [`PpoRun`], for its final return.
+    fn run_so_far(&self) -> PpoRun {
+        let s = self.ppo.state();
+        PpoRun {
+            policy: s.policy.clone(),
+            value: s.value.clone(),
+            obs_norm: s.obs_norm.clone(),
+            logs: s.logs.clone(),
+            config: s.config.clone(),
+        }
     }
 }
 
-impl Resumable for Ppo {
+impl Resumable for PpoAgent {
     fn algorithm(&self) -> &'static str {
         "ppo"
     }
 
     fn resume(path: &Path) -> Result<Self> {
-        Ppo::resume(path)
+        let (_, doc) = checkpoint::read(path)?;
+        if doc["state"].get("envs").is_none() {
+            return Err(Error::invalid(
+                "--resume",
+                path.display(),
+                "holds only the trained policy (its env cannot be snapshot): rlbook eval reads \
+                 it, but the run cannot continue",
+            ));
+        }
+        Ok(PpoAgent {
+            ppo: Ppo::resume(path)?,
+            resumable: true,
+        })
     }
 
     fn update(&mut self) -> Result<String> {
-        Ok(format!("return {:.1}", Ppo::update(self)?.mean_return))
+        Ok(format!("return {:.1}", self.ppo.update()?.mean_return))
     }
 
     fn is_done(&self) -> bool {
-        Ppo::is_done(self)
+        self.ppo.is_done()
     }
 
     fn updates(&self) -> usize {
-        self.state().iteration
+        self.ppo.state().iteration
     }
 
     fn env_steps(&self) -> usize {
-        Ppo::env_steps(self)
+        self.ppo.env_steps()
     }
 
     fn progress(&self) -> (u64, u64) {
         (
-            Ppo::env_steps(self) as u64,
-            self.config().total_steps as u64,
+            self.ppo.env_steps() as u64,
+            self.ppo.config().total_steps as u64,
         )
     }
 
     fn save_run(&self, out: &Path) -> Result<()> {
-        self.save(&out.join(checkpoint::FILE_NAME))?;
+        let file = out.join(checkpoint::FILE_NAME);
+        if self.resumable {
+            self.ppo.save(&file)?;
+        } else {
+            checkpoint::save(&file, "ppo", &self.ppo.trained_policy())?;
+        }
         write_run(
             out,
             "ppo",
-            self.logs(),
-            self.config(),
-            run_so_far(self).final_return(),
-            Ppo::env_steps(self),
-            self.logs().last().map_or(0.0, |l| l.wall_s),
+            self.ppo.logs(),
+            self.ppo.config(),
+            self.run_so_far().final_return(),
+            self.ppo.env_steps(),
+            self.ppo.logs().last().map_or(0.0, |l| l.wall_s),
         )
     }
 
     fn summary(&self, out: &Path) -> Result<String> {
         Ok(format!(
             "ppo on {}: final mean return {:.1} after {} env steps in {:.1} s -> {}",
-            self.config().env,
-            run_so_far(self).final_return(),
-            Ppo::env_steps(self),
-            self.logs().last().map_or(0.0, |l| l.wall_s),
+            self.ppo.config().env,
+            self.run_so_far().final_return(),
+            self.ppo.env_steps(),
+            self.ppo.logs().last().map_or(0.0, |l| l.wall_s),
             out.display()
         ))
     }
