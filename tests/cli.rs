@@ -761,9 +761,11 @@ fn metrics_without_wall_time(dir: &std::path::Path) -> Vec<String> {
 fn saved_policy(dir: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    // PPO's checkpoint holds its state beside its envs' snapshots.
+    // PPO's checkpoint holds its state beside its envs' snapshots; Dyna's policy is its
+    // planner's.
     let state = &json["state"];
     let state = state.get("state").unwrap_or(state);
+    let state = state.get("planner").unwrap_or(state);
     state
         .get("policy")
         .cloned()
@@ -909,4 +911,28 @@ fn ppo_on_an_env_that_cannot_be_snapshot_saves_its_policy_for_eval() {
         "--stop-at = robot-hopper: cannot resume",
     );
     let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn dyna_paused_and_resumed_equals_one_run() {
+    assert_pause_and_resume_is_bitwise(
+        "dyna",
+        &[
+            "--env",
+            "pendulum",
+            "--model",
+            "linear",
+            "--steps",
+            "2000",
+            "--planning-steps",
+            "2",
+            "--seed",
+            "3",
+        ],
+        "1000",
+    );
+    assert_refused(
+        &["train", "dyna", "--resume", "runs/none", "--horizon", "5"],
+        "--horizon = given with --resume",
+    );
 }

@@ -1,17 +1,20 @@
 //! `rlbook train dyna`: its flags and its run.
 
+use std::path::Path;
+
 use clap::Args;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
+use rlbook::checkpoint;
 use rlbook::env;
 use rlbook::error::Result;
-use rlbook::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
+use rlbook::mbrl::dyna_continuous::{ContinuousDyna, ContinuousDynaConfig, DynaModel};
 use rlbook::mbrl::learned_model::{ModelClass, RewardSource};
 use rlbook::presets;
-use rlbook::rollout::evaluate;
+use rlbook::rollout::{evaluate, Evaluation};
 use rlbook::runlog::write_run;
 
-use crate::driver::progress_bar;
+use crate::driver::{self, CheckpointArgs, Resumable};
 use crate::train::Common;
 use crate::CliResult;
 
@@ -24,7 +27,7 @@ pub struct DynaArgs {
     /// What the planner's imagined episodes are played by [default: mlp].
     #[arg(long, value_enum)]
     model: Option<DynaModel>,
-    /// Budget of real env steps.
+    /// Budget of real env steps (with --resume: the new budget).
     #[arg(long)]
     steps: Option<usize>,
     /// Real episodes per iteration.
@@ -41,11 +44,35 @@ pub struct DynaArgs {
     reward: Option<RewardSource>,
     #[command(flatten)]
     common: Common,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
 }
 
-/// Dyna with a learned continuous model for a budget of `--steps` real steps. Writes
-/// metrics.csv (one row per iteration; `env_steps` counts real steps) and summary.json.
+/// Dyna with a learned continuous model for a budget of `--steps` real steps, fresh or resumed.
+/// Writes metrics.csv (one row per iteration; `env_steps` counts real steps), summary.json and
+/// checkpoint.json.
 pub fn train_dyna(args: &DynaArgs) -> CliResult {
+    let checkpoint = &args.checkpoint;
+    if let Some(dir) = &checkpoint.resume {
+        driver::refuse_config_flags(
+            &[
+                ("--env", args.env.is_some()),
+                ("--seed", args.common.seed.is_some()),
+                ("--model", args.model.is_some()),
+                ("--episodes", args.episodes.is_some()),
+                ("--planning-steps", args.planning_steps.is_some()),
+                ("--horizon", args.horizon.is_some()),
+                ("--reward", args.reward.is_some()),
+            ],
+            "--steps",
+        )?;
+        let mut agent: ContinuousDyna = driver::resume(dir, "dyna")?;
+        if let Some(steps) = args.steps {
+            agent.set_real_steps(steps)?;
+        }
+        let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
+        return driver::drive(agent, &out, checkpoint);
+    }
     let env_name = args.env.clone().unwrap_or_else(|| "pendulum".to_string());
     let model = args.model.unwrap_or(DynaModel::Learned(ModelClass::Mlp));
     let d = presets::dyna(&env_name, model);
@@ -58,47 +85,91 @@ pub fn train_dyna(args: &DynaArgs) -> CliResult {
         reward: args.reward.unwrap_or(d.reward),
         ..d
     };
-    let out = args.common.out_dir();
-    let bar = progress_bar(config.real_steps as u64);
-    let run = rlbook::mbrl::dyna_continuous::train(&config, &mut |log| {
-        bar.set_position(log.real_steps as u64);
-        bar.set_message(format!("return {:.1}", log.mean_return));
-    })?;
-    bar.finish_and_clear();
-    let (real_steps, imagined_steps, wall_s) = run
-        .logs
-        .last()
-        .map_or((0, 0, 0.0), |l| (l.real_steps, l.imagined_steps, l.wall_s));
-    let eval = final_evaluation(&config.env, run.policy(), config.seed)?;
-    write_run(
-        &out,
-        "dyna",
-        &run.logs,
-        &run.config,
-        eval.mean_return(),
-        real_steps,
-        wall_s,
-    )?;
-    println!(
-        "dyna ({} model) on {}: final policy {:.1} ± {:.1} over 10 real episodes after \
-         {real_steps} real and {imagined_steps} imagined steps in {wall_s:.1} s -> {}",
-        config.model.name(),
-        config.env,
-        eval.mean_return(),
-        eval.std_return(),
-        out.display()
-    );
-    Ok(())
+    driver::drive(
+        ContinuousDyna::new(&config)?,
+        &args.common.out_dir(),
+        checkpoint,
+    )
 }
 
-/// Ten real episodes of `policy` on `env`, sampling its actions from `seed`: the summary's
-/// final return.
-fn final_evaluation(
-    env: &str,
-    policy: &rlbook::policy::MlpPolicy,
-    seed: u64,
-) -> Result<rlbook::rollout::Evaluation> {
-    let mut eval_env = env::make(env)?;
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    evaluate(eval_env.as_mut(), policy, 10, 1_000_000, false, &mut rng)
+/// Ten real episodes of the run's policy, its actions sampled from the run's seed: the
+/// summary's final return.
+fn final_evaluation(dyna: &ContinuousDyna) -> Result<Evaluation> {
+    let mut eval_env = env::make(&dyna.config.env)?;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(dyna.config.seed);
+    evaluate(
+        eval_env.as_mut(),
+        dyna.policy(),
+        10,
+        1_000_000,
+        false,
+        &mut rng,
+    )
+}
+
+impl Resumable for ContinuousDyna {
+    fn algorithm(&self) -> &'static str {
+        "dyna"
+    }
+
+    fn resume(path: &Path) -> Result<Self> {
+        ContinuousDyna::resume(path)
+    }
+
+    fn update(&mut self) -> Result<String> {
+        Ok(format!("return {:.1}", self.iterate()?.mean_return))
+    }
+
+    fn is_done(&self) -> bool {
+        ContinuousDyna::is_done(self)
+    }
+
+    fn updates(&self) -> usize {
+        self.logs.len()
+    }
+
+    fn env_steps(&self) -> usize {
+        self.logs.last().map_or(0, |l| l.real_steps)
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (
+            Resumable::env_steps(self) as u64,
+            self.config.real_steps as u64,
+        )
+    }
+
+    fn save_run(&self, out: &Path) -> Result<()> {
+        self.save(&out.join(checkpoint::FILE_NAME))?;
+        let (real_steps, wall_s) = self
+            .logs
+            .last()
+            .map_or((0, 0.0), |l| (l.real_steps, l.wall_s));
+        write_run(
+            out,
+            "dyna",
+            &self.logs,
+            &self.config,
+            final_evaluation(self)?.mean_return(),
+            real_steps,
+            wall_s,
+        )
+    }
+
+    fn summary(&self, out: &Path) -> Result<String> {
+        let eval = final_evaluation(self)?;
+        let (real_steps, imagined_steps, wall_s) = self
+            .logs
+            .last()
+            .map_or((0, 0, 0.0), |l| (l.real_steps, l.imagined_steps, l.wall_s));
+        Ok(format!(
+            "dyna ({} model) on {}: final policy {:.1} ± {:.1} over 10 real episodes after \
+             {real_steps} real and {imagined_steps} imagined steps in {wall_s:.1} s -> {}",
+            self.config.model.name(),
+            self.config.env,
+            eval.mean_return(),
+            eval.std_return(),
+            out.display()
+        ))
+    }
 }
