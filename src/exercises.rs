@@ -437,8 +437,8 @@ pub fn check_pendulum_energy(student: impl Fn(f64, f64) -> f64) -> CheckReport {
 /// `(1/n) Σ_{x,a,x'} n(x, a, x') sup_{‖w‖ ≤ B} |wᵀ(φ(x') − E_{P̂}[φ(X')|x,a])|²`, with the
 /// arguments of [`crate::mbrl::vaml::vaml_loss`] (`φ` is the `N × d` feature table).
 pub type VamlLossFn = dyn Fn(
-    &crate::mbrl::model::BlockModel,
-    &crate::mbrl::model::TransitionCounts,
+    &crate::mbrl::model_class::BlockModel,
+    &crate::mbrl::model_class::TransitionCounts,
     &DMatrix<f64>,
     f64,
 ) -> f64;
@@ -449,7 +449,7 @@ pub type VamlLossFn = dyn Fn(
 /// relative tolerance of 1e-9. A wrong answer is compared with the usual slips (`B` for `B²`, no
 /// `B²`, a sum instead of a mean, the supremum's square root) and the report says which it matches.
 pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
-    use crate::mbrl::model::{BlockClass, TransitionCounts};
+    use crate::mbrl::model_class::{BlockClass, TransitionCounts};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2028);
     let name = "VAML loss".to_string();
     let cases = 60;
@@ -547,7 +547,7 @@ pub type PamlLossFn =
 /// factor `π(a|x)` dropped) and the report names the first step that matches.
 pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
     use crate::exact::{logit_gradient, policy_evaluation, q_from_v, state_visitation};
-    use crate::mbrl::model::BlockClass;
+    use crate::mbrl::model_class::BlockClass;
     use crate::mbrl::paml::{paml_loss, softmax_policy, SoftmaxBlockModel};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2029);
     let name = "PAML loss".to_string();

@@ -12,9 +12,9 @@
 //! | Lecture 1 — natural policy gradient, TRPO | [`pg::npg`], [`pg::trpo`] |
 //! | Lecture 1 — GAE, PPO | [`pg::gae`], [`pg::ppo`] |
 //! | Lecture 2 — model-based RL: Dyna-Q, Dyna-Q+ (models from counts, planning) | [`mbrl::dyna`] |
-//! | Lecture 2 — value-aware model learning: model classes, VAML, IterVAML | [`mbrl::model`], [`mbrl::vaml`], [`mbrl::itervaml`] |
+//! | Lecture 2 — value-aware model learning: model classes, VAML, IterVAML | [`mbrl::model_class`], [`mbrl::vaml`], [`mbrl::itervaml`] |
 //! | Lecture 2 — policy-aware model learning (PAML) on finite MDPs | [`mbrl::paml`] |
-//! | Lecture 2 — Dyna with a learned continuous model, distribution mismatch | [`mbrl::learned_model`], [`mbrl::dyna_continuous`] |
+//! | Lecture 2 — Dyna with a learned continuous model, distribution mismatch | [`mbrl::env_model`], [`mbrl::dyna_continuous`] |
 //! | Lecture 2 — policy-aware model learning on a continuous linear system, REINFORCE planning | [`mbrl::paml_linear`] |
 //! | the book's figures, one function each, per chapter | [`experiments`] |
 //! | plots, notebook exercises, benchmarks | [`plot`], [`exercises`], [`mod@bench`] |

@@ -438,7 +438,7 @@ fn bad_configurations_are_rejected() {
 // - at equal real samples, Dyna with the MLP model beats model-free TRPO on Pendulum-v1.
 
 use rlbook::mbrl::dyna_continuous::{ContinuousDyna, ContinuousDynaConfig, DynaModel};
-use rlbook::mbrl::learned_model::{
+use rlbook::mbrl::env_model::{
     fit_model, pendulum_reward, record_transitions, LinearModel, MlpModelConfig, ModelClass,
     ModelEnv, RewardSource, Transitions, World,
 };

@@ -25,7 +25,7 @@ use rlbook::exact::{bellman_optimality_backup, q_from_v, value_iteration};
 use rlbook::experiments::ch06::*;
 use rlbook::experiments::common::Method;
 use rlbook::mbrl::itervaml::{greedy_value, itervaml, itervaml_loss, run_on_chain, ChainRunConfig};
-use rlbook::mbrl::model::{
+use rlbook::mbrl::model_class::{
     simplex_least_squares, BlockClass, LinearGaussianClass, MeanFeatures, TransitionCounts,
 };
 use rlbook::mbrl::vaml::{
@@ -289,7 +289,7 @@ fn an_aggregated_model_cannot_predict_a_value_above_its_largest_block_mean() {
     let data = TransitionCounts::sample(&mdp, 16, &mut seeded(8));
     let phi = DMatrix::from_column_slice(CHAIN_STATES, 1, v_star.as_slice());
     let model = class.fit_feature_mean(&data, &phi).unwrap();
-    let pv = model.expect(&v_star);
+    let pv = model.expected_value(&v_star);
     assert!(pv.max() <= cap + 1e-12);
     let truth = q_from_v(&mdp, &v_star).unwrap();
     // The true (P*V*)(19, right) is well above the cap.

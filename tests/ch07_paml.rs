@@ -18,7 +18,7 @@ use rlbook::env::tabular::chain;
 use rlbook::env::tabular::FiniteMdp;
 use rlbook::exact::logit_gradient;
 use rlbook::experiments::common::chain_classes;
-use rlbook::mbrl::model::{BlockClass, TransitionCounts};
+use rlbook::mbrl::model_class::{BlockClass, TransitionCounts};
 use rlbook::mbrl::paml::*;
 use rlbook::seeded;
 
@@ -289,7 +289,7 @@ fn bad_inputs_are_refused_by_name() {
     assert!(e.to_string().contains("initial_step"), "{e}");
 
     let q = vec![DVector::from_element(5, 0.3); n * na];
-    let e = rlbook::mbrl::model::BlockModel::from_q(&class, na, q).unwrap_err();
+    let e = rlbook::mbrl::model_class::BlockModel::from_q(&class, na, q).unwrap_err();
     assert!(e.to_string().contains("q[0]"), "{e}");
 }
 

@@ -6,7 +6,7 @@
 use nalgebra::{DMatrix, DVector};
 use rlbook::experiments::ch07_linear::{compare, final_return};
 use rlbook::mbrl::paml_linear::{
-    closed_loop, model_gradient, paml_loss, paml_loss_grad, reinforce_gradient, ModelFit,
+    model_gradient, paml_loss, paml_loss_grad, reinforce_gain_gradient, train, ModelFit,
     ModelNoise, PamlLinearConfig, RotatingSystem, SharedRotationClass,
 };
 use rlbook::stats::mean_se;
@@ -21,7 +21,7 @@ fn paml_gradient_matches_finite_differences() {
     let k = DMatrix::from_row_slice(2, 2, &[-0.3, 0.2, -0.1, -0.4]);
     let mut rng = rlbook::seeded(3);
     let real = system.rollouts(&k, 20, &mut rng).unwrap();
-    let g_real = reinforce_gradient(&real, system.policy_std);
+    let g_real = reinforce_gain_gradient(&real, system.policy_std);
     let class = SharedRotationClass { dim: 6 };
     let mut model = class.fit_mle(&real).unwrap();
     model.phi[1] += 0.2;
@@ -67,7 +67,7 @@ fn paml_loss_vanishes_at_the_true_model() {
         .map(|_| {
             let real = system.rollouts(&k, per_batch, &mut rng).unwrap();
             starts.extend(real.starts());
-            reinforce_gradient(&real, system.policy_std)
+            reinforce_gain_gradient(&real, system.policy_std)
         })
         .collect();
     let g_real = estimates.iter().fold(DVector::zeros(4), |s, g| s + g) / batches as f64;
@@ -133,9 +133,9 @@ fn closed_loop_is_deterministic() {
         iterations: 2,
         ..PamlLinearConfig::default()
     };
-    let a = closed_loop(&config, ModelFit::Paml, 7).unwrap();
-    let b = closed_loop(&config, ModelFit::Paml, 7).unwrap();
-    let bits = |r: &rlbook::mbrl::paml_linear::ClosedLoopRun| {
+    let a = train(&config, ModelFit::Paml, 7).unwrap();
+    let b = train(&config, ModelFit::Paml, 7).unwrap();
+    let bits = |r: &rlbook::mbrl::paml_linear::PamlLinearRun| {
         r.true_returns
             .iter()
             .chain(r.model.phi.iter())
@@ -146,9 +146,7 @@ fn closed_loop_is_deterministic() {
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(
         a.true_returns,
-        closed_loop(&config, ModelFit::Paml, 8)
-            .unwrap()
-            .true_returns
+        train(&config, ModelFit::Paml, 8).unwrap().true_returns
     );
 }
 
@@ -197,7 +195,7 @@ fn bad_inputs_are_refused_by_name() {
             },
         ),
     ] {
-        named(closed_loop(&config, ModelFit::Mle, 1).unwrap_err(), field);
+        named(train(&config, ModelFit::Mle, 1).unwrap_err(), field);
     }
     let k = DMatrix::zeros(2, 2);
     let real = system.rollouts(&k, 3, &mut rlbook::seeded(1)).unwrap();

@@ -807,7 +807,7 @@ fn train_paml_linear(args: &TrainArgs) -> Result<()> {
         "paml-linear",
         &["--model", "--iters", "--episodes", "--planning-steps"],
     )?;
-    use rlbook::mbrl::paml_linear::{closed_loop, ModelFit, PamlLinearConfig};
+    use rlbook::mbrl::paml_linear::{train, ModelFit, PamlLinearConfig};
     let fit = match &args.model {
         Some(name) => ModelFit::parse(name)?,
         None => ModelFit::Paml,
@@ -822,7 +822,7 @@ fn train_paml_linear(args: &TrainArgs) -> Result<()> {
     let seed = args.seed.unwrap_or(1);
     let out = args.out_dir();
     let started = std::time::Instant::now();
-    let run = closed_loop(&config, fit, seed)?;
+    let run = train(&config, fit, seed)?;
     let wall_s = started.elapsed().as_secs_f64();
     let final_return = *run.true_returns.last().expect("the initial return");
     let summary = serde_json::json!({ "seed": seed, "model": fit, "closed_loop": config });
@@ -994,7 +994,7 @@ fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
 /// real steps) and summary.json; these runs do not checkpoint.
 fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
     use rlbook::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
-    use rlbook::mbrl::learned_model::RewardSource;
+    use rlbook::mbrl::env_model::RewardSource;
     args.refuse_resume("dyna", "Dyna")?;
     args.accept_only(
         "dyna",
@@ -1011,7 +1011,7 @@ fn train_continuous_dyna(args: &TrainArgs) -> Result<()> {
     let env_name = args.env.clone().unwrap_or_else(|| "pendulum".to_string());
     let model = match &args.model {
         Some(name) => DynaModel::parse(name)?,
-        None => DynaModel::Learned(rlbook::mbrl::learned_model::ModelClass::Mlp),
+        None => DynaModel::Learned(rlbook::mbrl::env_model::ModelClass::Mlp),
     };
     let d = ContinuousDynaConfig::new(&env_name, model);
     let config = ContinuousDynaConfig {

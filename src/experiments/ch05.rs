@@ -21,7 +21,7 @@ use crate::mbrl::dyna::{DynaConfig, DynaQ, ModelKind};
 use crate::mbrl::dyna_continuous::{
     train as train_continuous_dyna, ContinuousDynaConfig, DynaModel,
 };
-use crate::mbrl::learned_model::{
+use crate::mbrl::env_model::{
     fit_model, k_step_errors, known_reward, record_transitions, MlpModelConfig, ModelClass,
     ModelEnv, RewardSource, Transitions, World,
 };

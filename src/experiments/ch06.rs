@@ -31,7 +31,7 @@ use crate::experiments::common::{
     chain_classes, learned_values, run_seed, save_figure, save_text, Method,
 };
 use crate::mbrl::itervaml::itervaml_gaussian;
-use crate::mbrl::model::{
+use crate::mbrl::model_class::{
     linear_value, BlockClass, ContinuousData, LinearGaussianClass, MeanFeatures, TransitionCounts,
 };
 use crate::mbrl::vaml::fit_vaml_gaussian;

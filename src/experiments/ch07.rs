@@ -26,7 +26,7 @@ use crate::experiments::common::{
     chain_classes, learned_values, run_seed, save_figure, save_text, Method,
 };
 use crate::mbrl::itervaml::CHAIN_ITERATIONS as ITERVAML_ITERATIONS;
-use crate::mbrl::model::{BlockClass, TransitionCounts};
+use crate::mbrl::model_class::{BlockClass, TransitionCounts};
 use crate::mbrl::paml::{ClosedLoop, ClosedLoopRun, Planner, CHAIN_ITERATIONS, PG_LR, PG_STEPS};
 use crate::plot::{learning_curves, Curve, Figure};
 use crate::stats::mean_se;

@@ -16,7 +16,7 @@ use crate::experiments::common::{save_figure, save_text};
 use crate::stats::mean_se;
 
 use crate::mbrl::paml_linear::{
-    closed_loop, ClosedLoopRun, ModelFit, PamlLinearConfig, RotatingSystem, ACT_DIM, RELEVANT,
+    train, ModelFit, PamlLinearConfig, PamlLinearRun, RotatingSystem, ACT_DIM, RELEVANT,
 };
 use crate::plot::{learning_curves, Curve, Figure};
 
@@ -31,17 +31,17 @@ pub struct Comparison {
     /// The seeds.
     pub seeds: Vec<u64>,
     /// `(method, one run per seed)`.
-    pub runs: Vec<(ModelFit, Vec<ClosedLoopRun>)>,
+    pub runs: Vec<(ModelFit, Vec<PamlLinearRun>)>,
 }
 
-/// Runs [`closed_loop`] for every method and every seed.
+/// Runs [`train`] for every method and every seed.
 pub fn compare(config: &PamlLinearConfig, seeds: &[u64]) -> Result<Comparison> {
     let runs = ModelFit::ALL
         .iter()
         .map(|&fit| {
             let per_seed = seeds
                 .par_iter()
-                .map(|&s| closed_loop(config, fit, s))
+                .map(|&s| train(config, fit, s))
                 .collect::<Result<Vec<_>>>()?;
             Ok((fit, per_seed))
         })
@@ -55,7 +55,7 @@ pub fn compare(config: &PamlLinearConfig, seeds: &[u64]) -> Result<Comparison> {
 
 impl Comparison {
     /// The runs of one method.
-    pub fn of(&self, fit: ModelFit) -> &[ClosedLoopRun] {
+    pub fn of(&self, fit: ModelFit) -> &[PamlLinearRun] {
         self.runs
             .iter()
             .find(|(f, _)| *f == fit)
@@ -69,7 +69,7 @@ impl Comparison {
         &self,
         a: ModelFit,
         b: ModelFit,
-        f: impl Fn(&ClosedLoopRun) -> f64,
+        f: impl Fn(&PamlLinearRun) -> f64,
     ) -> (f64, f64) {
         let d: Vec<f64> = self
             .of(a)
@@ -81,7 +81,7 @@ impl Comparison {
     }
 
     /// One statistic of every run of a method.
-    pub fn stat(&self, fit: ModelFit, f: impl Fn(&ClosedLoopRun) -> f64) -> Vec<f64> {
+    pub fn stat(&self, fit: ModelFit, f: impl Fn(&PamlLinearRun) -> f64) -> Vec<f64> {
         self.of(fit).iter().map(f).collect()
     }
 }
@@ -108,7 +108,7 @@ pub fn optimal_gain(system: &RotatingSystem) -> (DMatrix<f64>, f64) {
 }
 
 /// The final true return of a run.
-pub fn final_return(run: &ClosedLoopRun) -> f64 {
+pub fn final_return(run: &PamlLinearRun) -> f64 {
     *run.true_returns
         .last()
         .expect("at least the initial return")

@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::exact::{q_from_v, value_iteration};
 use crate::io::write_atomic;
 use crate::mbrl::itervaml::{greedy_value, itervaml, CHAIN_ITERATIONS};
-use crate::mbrl::model::{BlockClass, BlockModel, TransitionCounts};
+use crate::mbrl::model_class::{BlockClass, BlockModel, TransitionCounts};
 use crate::mbrl::vaml::fit_vaml;
 use crate::plot::Figure;
 

@@ -5,7 +5,7 @@
 //!
 //! 1. **act in the real world**: play `real_episodes` episodes with the current policy `π_θ`,
 //!    adding every transition `(s, a, r, s')` to the data set `D`;
-//! 2. **update the model** `P̂, r̂` on all of `D` ([`crate::mbrl::learned_model`]: linear least
+//! 2. **update the model** `P̂, r̂` on all of `D` ([`crate::mbrl::env_model`]: linear least
 //!    squares, or an MLP trained by MSE — the Gaussian MLE);
 //! 3. **plan**: `planner_updates` TRPO updates of `π_θ`, each on imagined episodes that start
 //!    at states drawn from `D` (`X̃ ~ ν̃`) and run `horizon` steps in the model
@@ -26,7 +26,7 @@ use rand::SeedableRng;
 
 use crate::env::{self, Env};
 use crate::error::{check_at_least, Error, Result};
-use crate::mbrl::learned_model::{
+use crate::mbrl::env_model::{
     fit_model, known_reward, record_transitions, LearnedModel, MlpModelConfig, ModelClass,
     ModelEnv, RewardFn, RewardSource, Transitions, World,
 };

@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::env::tabular::{chain, FiniteMdp, CHAIN_BLOCKS, CHAIN_STATES};
 use crate::error::{Error, Result};
 use crate::exact::{expected_return, greedy_policy, q_from_v, value_iteration};
-use crate::mbrl::model::{
+use crate::mbrl::model_class::{
     BlockClass, BlockModel, ContinuousData, LinearGaussianClass, LinearGaussianModel,
     TransitionCounts,
 };
@@ -50,7 +50,7 @@ pub fn greedy_value(q: &DMatrix<f64>) -> DVector<f64> {
 /// `(1/n) Σ_{x,a,x'} n(x, a, x') (V(x') − (P̂ V)(x, a))²`.
 pub fn itervaml_loss(model: &BlockModel, data: &TransitionCounts, v: &DVector<f64>) -> Result<f64> {
     let n = data.checked_total()?;
-    let pv = model.expect(v);
+    let pv = model.expected_value(v);
     let mut loss = 0.0;
     for x in 0..data.n_states() {
         for a in 0..data.n_actions() {

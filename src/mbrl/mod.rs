@@ -4,10 +4,10 @@
 //!    learn a model `P̂, r̂` (maximum likelihood from counts, or Sutton & Barto's last-seen
 //!    model), update `Q` from the real sample by TD, then make `p` more TD updates from samples
 //!    of the model (planning). Dyna-Q+ adds the exploration bonus `κ√τ` in planning.
-//! 2. [`learned_model`], [`dyna_continuous`]: Dyna on a continuous state space — a linear or MLP
+//! 2. [`env_model`], [`dyna_continuous`]: Dyna on a continuous state space — a linear or MLP
 //!    model of `[s' − s, r]` fitted by least squares (the Gaussian MLE), imagined episodes from
 //!    visited states, and TRPO as the planner; k-step errors measure the distribution mismatch.
-//! 3. [`model`]: model classes — tabular, state aggregation (misspecified) and Gaussian with a
+//! 3. [`model_class`]: model classes — tabular, state aggregation (misspecified) and Gaussian with a
 //!    mean linear in features — each fitted by maximum likelihood and by value-aware losses.
 //! 4. [`vaml`]: VAML, `min_P̂ (1/n) Σ_i sup_{V ∈ F} |V(X'_i) − (P̂V)(X_i,A_i)|²`, with the inner
 //!    supremum in closed form for a linear `F`.
@@ -19,9 +19,9 @@
 
 pub mod dyna;
 pub mod dyna_continuous;
+pub mod env_model;
 pub mod itervaml;
-pub mod learned_model;
-pub mod model;
+pub mod model_class;
 pub mod paml;
 pub mod paml_linear;
 pub mod vaml;

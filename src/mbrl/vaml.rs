@@ -27,7 +27,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::Result;
-use crate::mbrl::model::{
+use crate::mbrl::model_class::{
     BlockClass, BlockModel, ContinuousData, LinearGaussianClass, LinearGaussianModel,
     TransitionCounts,
 };

@@ -14,7 +14,7 @@ use crate::env::tabular::CHAIN_STATES;
 use crate::env::tabular::{chain, chain_features, FiniteMdp, CHAIN_BLOCKS, CHAIN_FEATURES};
 use crate::error::Result;
 use crate::exact::{expected_return, logit_gradient};
-use crate::mbrl::model::{BlockClass, TransitionCounts};
+use crate::mbrl::model_class::{BlockClass, TransitionCounts};
 use crate::mbrl::vaml::fit_vaml;
 
 /// Policy-gradient steps in the model per outer iteration.

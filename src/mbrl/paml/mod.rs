@@ -72,7 +72,7 @@ use crate::dist::Categorical;
 use crate::env::tabular::FiniteMdp;
 use crate::error::{Error, Result};
 use crate::exact::{logit_gradient, policy_evaluation, policy_matrix_and_reward, q_from_v};
-use crate::mbrl::model::{BlockClass, BlockModel};
+use crate::mbrl::model_class::{BlockClass, BlockModel};
 
 mod closed_loop;
 
