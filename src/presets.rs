@@ -10,7 +10,7 @@
 
 use crate::env;
 use crate::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
-use crate::mbrl::learned_model::{MlpModelConfig, RewardSource};
+use crate::mbrl::env_model::{MlpModelConfig, RewardSource};
 use crate::pg::estimators::Estimator;
 use crate::pg::npg::{NaturalConfig, NaturalStep};
 use crate::pg::ppo::PpoConfig;

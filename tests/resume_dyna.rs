@@ -8,7 +8,7 @@ use common::{bits, TempDir};
 use rlbook::mbrl::dyna_continuous::{
     ContinuousDyna, ContinuousDynaConfig, ContinuousDynaLog, DynaModel,
 };
-use rlbook::mbrl::learned_model::{MlpModelConfig, ModelClass, RewardSource};
+use rlbook::mbrl::env_model::{MlpModelConfig, ModelClass, RewardSource};
 use rlbook::pg::estimators::Estimator;
 use rlbook::pg::reinforce::{IterationLog, Reinforce, ReinforceConfig, UpdateRule};
 use rlbook::pg::trpo::TrustRegionConfig;

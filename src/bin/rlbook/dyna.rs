@@ -9,7 +9,7 @@ use rlbook::checkpoint;
 use rlbook::env;
 use rlbook::error::Result;
 use rlbook::mbrl::dyna_continuous::{ContinuousDyna, ContinuousDynaConfig, DynaModel};
-use rlbook::mbrl::learned_model::{ModelClass, RewardSource};
+use rlbook::mbrl::env_model::{ModelClass, RewardSource};
 use rlbook::presets;
 use rlbook::rollout::{evaluate, Evaluation};
 use rlbook::runlog::write_run;

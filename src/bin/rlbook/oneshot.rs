@@ -3,7 +3,7 @@
 
 use clap::Args;
 use rlbook::mbrl::dyna::{DynaConfig, ModelKind};
-use rlbook::mbrl::paml_linear::{closed_loop, ModelFit, PamlLinearConfig};
+use rlbook::mbrl::paml_linear::{ModelFit, PamlLinearConfig};
 use rlbook::runlog::write_run;
 
 use crate::driver::progress_bar;
@@ -222,7 +222,7 @@ pub fn train_paml_linear(args: &PamlLinearArgs) -> CliResult {
     let seed = args.common.seed.unwrap_or(1);
     let out = args.common.out_dir();
     let started = std::time::Instant::now();
-    let run = closed_loop(&config, fit, seed)?;
+    let run = rlbook::mbrl::paml_linear::train(&config, fit, seed)?;
     let wall_s = started.elapsed().as_secs_f64();
     let initial = run.true_returns.first().copied().unwrap_or(f64::NAN);
     let final_return = run.true_returns.last().copied().unwrap_or(f64::NAN);
