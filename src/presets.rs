@@ -34,6 +34,17 @@ fn is_pendulum(env: &str) -> bool {
 /// [`PpoConfig::mujoco`] for the rapier reacher and hopper (on the hopper with γ = 0.995), and
 /// CleanRL's discrete-action defaults otherwise (without the entropy bonus on the rapier
 /// cart-pole); the budgets are the ones the book's results use (see `experiments::robots`).
+///
+/// # Examples
+///
+/// ```
+/// let pendulum = rlbook::presets::ppo("pendulum");
+/// assert_eq!((pendulum.gamma, pendulum.total_steps), (0.9, 100_000));
+/// // A short name or a registry id; elsewhere CleanRL's ppo.py defaults.
+/// let cartpole = rlbook::presets::ppo("CartPole-v1");
+/// assert_eq!(cartpole.clip_coef, rlbook::pg::ppo::PpoConfig::default().clip_coef);
+/// assert_eq!(cartpole.env, "CartPole-v1");
+/// ```
 pub fn ppo(env: &str) -> PpoConfig {
     match id(env).as_str() {
         "Pendulum-v1" => PpoConfig::pendulum(),

@@ -329,6 +329,21 @@ pub const ENV_NAMES: &[(&str, &str)] = &[
 /// episode limit (CartPole-v1 500, Pendulum-v1 200, Acrobot-v1 500; each robot's in
 /// [`robots`]), as gymnasium's `make` does. Sutton & Barto's mazes ([`tabular::GridMaze`]) have
 /// no time limit, as in the book.
+///
+/// # Examples
+///
+/// ```
+/// use rlbook::env::{self, Action};
+/// let mut cartpole = env::make("cartpole")?;
+/// assert_eq!(cartpole.id(), "CartPole-v1");
+/// let obs = cartpole.reset(Some(0));
+/// assert_eq!(obs.len(), 4);
+/// let step = cartpole.step(&Action::Discrete(1))?;
+/// assert_eq!(step.reward, 1.0);
+/// // An unknown name is an error that names it, not a panic.
+/// assert!(env::make("cartpol").is_err());
+/// # Ok::<(), rlbook::Error>(())
+/// ```
 pub fn make(name: &str) -> Result<Box<dyn Env>> {
     fn limited<E: Env + 'static>(env: E) -> Result<Box<dyn Env>> {
         let limit = env.max_episode_steps().unwrap_or(usize::MAX);

@@ -274,6 +274,27 @@ pub struct Reinforce {
 impl Reinforce {
     /// A fresh run on `config.env`: the policy initialised and the streams seeded from
     /// `config.seed`.
+    ///
+    /// # Examples
+    ///
+    /// Two updates of REINFORCE on CartPole-v1, then a checkpoint that [`Reinforce::resume`]
+    /// continues from:
+    ///
+    /// ```
+    /// use rlbook::pg::reinforce::{Reinforce, ReinforceConfig};
+    /// let config = ReinforceConfig { iterations: 2, episodes_per_batch: 4, ..ReinforceConfig::default() };
+    /// let mut agent = Reinforce::new(&config)?;
+    /// while !agent.is_done() {
+    ///     let log = agent.update()?;
+    ///     assert!(log.mean_return >= 8.0); // CartPole's shortest episode lasts 8 steps
+    /// }
+    /// let path = std::env::temp_dir().join("rlbook-doc-reinforce.json");
+    /// agent.save(&path)?;
+    /// let resumed = Reinforce::resume(&path)?;
+    /// assert_eq!((resumed.state.iteration, &resumed.state.policy), (2, &agent.state.policy));
+    /// # std::fs::remove_file(&path).ok();
+    /// # Ok::<(), rlbook::Error>(())
+    /// ```
     pub fn new(config: &ReinforceConfig) -> Result<Self> {
         config.validate()?;
         Self::with_env(config, env::make(&config.env)?)
