@@ -128,7 +128,7 @@ fn a_resumed_run_is_bitwise_the_uninterrupted_run() {
         assert_eq!(resumed.config, c);
         run_to_end(&mut resumed);
         assert_same_run(&straight, &resumed, model.name());
-        // The wall time carries over: the resumed session's clock starts where the saved one was.
+        // The wall time carries over: the resumed run's clock starts where the saved one stopped.
         assert!(resumed.logs[2].wall_s >= saved_wall, "{}", model.name());
         assert_eq!(resumed.model.is_some(), model != DynaModel::True);
     }

@@ -153,7 +153,7 @@ pub struct ContinuousDynaLog {
     pub imagined_return: f64,
     /// Imagined env steps taken so far.
     pub imagined_steps: usize,
-    /// Seconds since the run started (earlier sessions of a resumed run included).
+    /// Seconds since the run started (wall time before a resume included).
     pub wall_s: f64,
 }
 
@@ -205,7 +205,7 @@ pub struct ContinuousDyna {
     known: Option<RewardFn>,
     act_rng: Rng,
     episodes: u64,
-    /// Seconds spent in earlier sessions of this run (before a resume).
+    /// Seconds of wall time the run had spent before its last resume.
     wall_s: f64,
     start: Instant,
 }
@@ -396,7 +396,7 @@ impl ContinuousDyna {
         Ok(())
     }
 
-    /// Seconds of wall time spent so far, earlier sessions included.
+    /// Seconds of wall time spent so far, before a resume included.
     fn wall_s(&self) -> f64 {
         self.wall_s + self.start.elapsed().as_secs_f64()
     }

@@ -257,7 +257,7 @@ pub struct ReinforceState {
     pub iteration: usize,
     /// Environment steps taken.
     pub env_steps: usize,
-    /// Seconds spent in earlier sessions of this run (before a resume).
+    /// Seconds of wall time the run had spent before its last resume.
     pub wall_s: f64,
     /// One row per update so far.
     pub logs: Vec<IterationLog>,
@@ -268,7 +268,7 @@ pub struct Reinforce {
     /// The state a checkpoint saves.
     pub state: ReinforceState,
     env: Box<dyn Env>,
-    session_start: Instant,
+    running_since: Instant,
 }
 
 impl Reinforce {
@@ -393,7 +393,7 @@ impl Reinforce {
         Ok(Reinforce {
             state,
             env,
-            session_start: Instant::now(),
+            running_since: Instant::now(),
         })
     }
 
@@ -423,7 +423,7 @@ impl Reinforce {
         Ok(Reinforce {
             state,
             env,
-            session_start: Instant::now(),
+            running_since: Instant::now(),
         })
     }
 
@@ -456,7 +456,7 @@ impl Reinforce {
     }
 
     fn wall_s(&self) -> f64 {
-        self.state.wall_s + self.session_start.elapsed().as_secs_f64()
+        self.state.wall_s + self.running_since.elapsed().as_secs_f64()
     }
 
     // ANCHOR: train
@@ -561,7 +561,7 @@ impl Reinforce {
             loss,
             value_mse,
             step,
-            wall_s: s.wall_s + self.session_start.elapsed().as_secs_f64(),
+            wall_s: s.wall_s + self.running_since.elapsed().as_secs_f64(),
         };
         s.logs.push(log);
         Ok(s.logs.last().expect("just pushed"))

@@ -40,7 +40,7 @@ pub struct Ppo {
     pub(super) envs: VecEnv,
     pub(super) buffer: RolloutBuffer,
     pub(super) policy_loss: PolicyLoss,
-    pub(super) session_start: Instant,
+    pub(super) running_since: Instant,
 }
 
 /// Reinitializes every layer with Gaussian `N(0, 1/fan_in)` weights and zero biases (the
@@ -60,7 +60,7 @@ impl Ppo {
     /// `seed + i`), the actor and the critic initialized from `config.seed`.
     pub fn new(config: &PpoConfig) -> Result<Self> {
         config.validate()?;
-        let session_start = Instant::now();
+        let running_since = Instant::now();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(config.seed);
         let envs = Self::make_envs(config)?;
         let obs_space = envs.observation_space();
@@ -103,14 +103,14 @@ impl Ppo {
             wall_s: 0.0,
             logs: Vec::new(),
         };
-        Ok(Self::assemble(state, envs, session_start))
+        Ok(Self::assemble(state, envs, running_since))
     }
 
     pub(super) fn make_envs(config: &PpoConfig) -> Result<VecEnv> {
         VecEnv::new(|| env::make(&config.env), config.num_envs, config.seed)
     }
 
-    pub(super) fn assemble(state: PpoState, envs: VecEnv, session_start: Instant) -> Self {
+    pub(super) fn assemble(state: PpoState, envs: VecEnv, running_since: Instant) -> Self {
         let obs_dim = envs.observation_space().dim();
         let buffer = RolloutBuffer::new(obs_dim, state.config.num_envs, state.config.num_steps);
         Ppo {
@@ -118,7 +118,7 @@ impl Ppo {
             envs,
             buffer,
             policy_loss: clipped_loss_and_grad,
-            session_start,
+            running_since,
         }
     }
 
@@ -176,7 +176,7 @@ impl Ppo {
     }
 
     pub(super) fn wall_s(&self) -> f64 {
-        self.state.wall_s + self.session_start.elapsed().as_secs_f64()
+        self.state.wall_s + self.running_since.elapsed().as_secs_f64()
     }
 
     /// Normalizes `raw` with the observation normalizer, if there is one.

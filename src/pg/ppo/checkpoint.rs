@@ -54,7 +54,7 @@ pub struct PpoState {
     pub episode_return: Vec<f64>,
     /// The length of each env's episode in progress.
     pub episode_length: Vec<usize>,
-    /// Seconds spent in earlier sessions of this run (before a resume).
+    /// Seconds of wall time the run had spent before its last resume.
     pub wall_s: f64,
     /// One row per update so far.
     pub logs: Vec<PpoLog>,
@@ -81,7 +81,7 @@ impl Ppo {
     /// one after give bitwise what the saved run would have given (the wall time goes on from
     /// the saved one). A replaced policy loss ([`Ppo::with_policy_loss`]) must be set again.
     pub fn resume(path: &Path) -> Result<Self> {
-        let session_start = Instant::now();
+        let running_since = Instant::now();
         let saved: Saved = checkpoint::load(path, ALGORITHM)?;
         let state = saved.state;
         let config = &state.config;
@@ -140,7 +140,7 @@ impl Ppo {
             ));
         }
         envs.restore(&saved.envs)?;
-        Ok(Self::assemble(state, envs, session_start))
+        Ok(Self::assemble(state, envs, running_since))
     }
 
     /// Changes the run's budget to `total` environment steps, e.g. to continue a resumed run
