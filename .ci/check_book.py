@@ -9,6 +9,8 @@ Checks, over every HTML page of the build output:
   - the stylesheets' url(...) targets (KaTeX's fonts) exist;
   - no math is left unrendered: no `$$`, `\\(`, `\\[` or TeX command in the text outside code,
     no KaTeX error marker, and pages whose source has math contain KaTeX output;
+  - no strikethrough (<del>, <s>): the book has none on purpose, and KaTeX's `\\tilde` accent is a
+    literal `~` that the Markdown pass after the math pass turns into one (book/katex-macros.txt);
   - no `{{#include ...}}` text is left over and no code block is empty;
 and, over the sources:
   - every {{#include FILE:ANCHOR}} names an existing file holding `ANCHOR: name` and
@@ -53,6 +55,7 @@ class Page(HTMLParser):
         self.all_text = []
         self.katex_spans = 0
         self.katex_errors = 0
+        self.strikes = []  # line of each <del>/<s>/<strike>
         self._stack = []
         self._code_depth = 0
         self._in_katex = 0
@@ -75,6 +78,8 @@ class Page(HTMLParser):
             self.links.append((tag, "src", a["src"], line))
         if tag == "img":
             self.images.append((a.get("src") or "", line))
+        if tag in ("del", "s", "strike"):
+            self.strikes.append(line)
         if tag in VOID_TAGS:
             return
         katex_here = any(c in ("katex", "katex-display") for c in classes)
@@ -272,6 +277,8 @@ def main():
                 if m:
                     ctx = text[max(0, m.start() - 30):m.end() + 30].replace("\n", " ")
                     failures.append(f"{rel}:{line}: unrendered math '{m.group(0)}' in \"{ctx.strip()}\"")
+            for line in page.strikes:
+                failures.append(f"{rel}:{line}: strikethrough in the output (two KaTeX `~` accents?)")
             if page.katex_errors:
                 failures.append(f"{rel}: {page.katex_errors} KaTeX error(s) (class katex-error)")
             full = "".join(page.all_text)
