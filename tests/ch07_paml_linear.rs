@@ -46,7 +46,60 @@ fn paml_gradient_matches_finite_differences() {
     }
 }
 
-/// In `D = 2` the class holds the truth. There both gradient estimates are unbiased for the
+/// The leave-one-out baseline keeps REINFORCE's estimate unbiased even with `N = 2` episodes a
+/// batch, where the batch-mean baseline (which includes each episode's own return) would halve
+/// its expectation: `E ĝ_mean = (1 − 1/N) ∇J`, and `ĝ_mean = ((N − 1)/N) ĝ_loo` exactly. The
+/// exact `∇J` is the central difference of the closed-form `J(K)` (`h = 10⁻⁴`; its error, of
+/// order `h²` times the third derivative, is far below the tolerance). Over `M = 4000`
+/// independent batches each component of the mean estimate has a standard error `s/√M`; all four
+/// within 4 of them has probability above 0.999, and the batch-mean estimate, off by `½ |∇J|`,
+/// must miss by more than that.
+#[test]
+fn leave_one_out_baseline_is_unbiased() {
+    let system = RotatingSystem::new(2).unwrap();
+    let k = DMatrix::from_row_slice(2, 2, &[-0.2, 0.3, -0.3, -0.2]);
+    let h = 1e-4;
+    let exact = DVector::from_iterator(
+        4,
+        (0..4).map(|c| {
+            let (mut kp, mut km) = (k.clone(), k.clone());
+            kp[c] += h;
+            km[c] -= h;
+            (system.true_return(&kp) - system.true_return(&km)) / (2.0 * h)
+        }),
+    );
+    let mut rng = rlbook::seeded(5);
+    let batches = 4000;
+    let estimates: Vec<DVector<f64>> = (0..batches)
+        .map(|_| {
+            let real = system.rollouts(&k, 2, &mut rng).unwrap();
+            reinforce_gain_gradient(&real, system.policy_std)
+        })
+        .collect();
+    let stats: Vec<(f64, f64)> = (0..4)
+        .map(|c| mean_se(&estimates.iter().map(|g| g[c]).collect::<Vec<_>>()))
+        .collect();
+    for (c, &(m, se)) in stats.iter().enumerate() {
+        assert!(
+            (m - exact[c]).abs() <= 4.0 * se,
+            "component {c}: leave-one-out mean {m} ± {se} vs exact {}",
+            exact[c]
+        );
+    }
+    // The component the test resolves best (largest |∇J| in standard errors).
+    let c = (0..4)
+        .max_by(|&a, &b| (exact[a].abs() / stats[a].1).total_cmp(&(exact[b].abs() / stats[b].1)))
+        .unwrap();
+    let batch_mean = 0.5 * stats[c].0;
+    assert!(
+        (batch_mean - exact[c]).abs() > 4.0 * 0.5 * stats[c].1,
+        "component {c}: the batch-mean baseline's estimate {batch_mean} should miss the exact {}",
+        exact[c]
+    );
+}
+
+/// In `D = 2` the class holds the truth. There both gradient estimates (leave-one-out baseline:
+/// [`leave_one_out_baseline_is_unbiased`]) are unbiased for the
 /// same `∇J` (same estimator, same start states, same dynamics), so `E[L] = tr Cov(ĝ_real) +
 /// tr Cov(ĝ_model)`. `ĝ_real` averages `B = 20` independent sub-batch estimates, so
 /// `tr Cov(ĝ_real) ≈ tr S / B` with `S` their sample covariance; the model's estimate over the

@@ -197,6 +197,8 @@ pub fn train(config: &PamlLinearConfig, fit: ModelFit, seed: u64) -> Result<Paml
                 opt.step(&mut m.phi, &grad);
             }
         }
+        // ANCHOR_END: closed_loop
+        // ANCHOR: closed_loop_plan
         for _ in 0..config.planning_steps {
             let noise = ModelNoise::draw(
                 &batch.starts(),
@@ -230,4 +232,4 @@ pub fn train(config: &PamlLinearConfig, fit: ModelFit, seed: u64) -> Result<Paml
         gain: k,
     })
 }
-// ANCHOR_END: closed_loop
+// ANCHOR_END: closed_loop_plan

@@ -14,15 +14,18 @@ fn k_index(j: usize, k: usize) -> usize {
 }
 
 // ANCHOR: reinforce_gain_gradient
-/// REINFORCE's estimate of `∇_K J`, with the reward-to-go and the per-step batch-mean baseline:
+/// REINFORCE's estimate of `∇_K J`, with the reward-to-go and the per-step leave-one-out baseline:
 ///
 /// ```text
-/// ĝ = (1/N) Σ_i Σ_t ∇_K log π(a_{i,t}|x_{i,t}) (G_{i,t} − b_t),
-/// ∇_K log π(a|x) = (a − K x) xᵀ / σ_a² = η xᵀ / σ_a,     b_t = (1/N) Σ_i G_{i,t}
+/// ĝ = (1/N) Σ_i Σ_t ∇_K log π(a_{i,t}|x_{i,t}) (G_{i,t} − b_{i,t}),
+/// ∇_K log π(a|x) = (a − K x) xᵀ / σ_a² = η xᵀ / σ_a,     b_{i,t} = (1/(N−1)) Σ_{j≠i} G_{j,t}
 /// ```
 ///
-/// (`x` = the relevant pair; `ĝ` as `vec(K)`, column-major). The same code scores real and
-/// model episodes, so PAML compares like with like.
+/// (`x` = the relevant pair; `ĝ` as `vec(K)`, column-major). Episode `i`'s baseline is built from
+/// the other episodes only, so it is independent of episode `i` and `E ĝ = ∇_K J` exactly; the
+/// batch mean `(1/N) Σ_j G_{j,t}` would include `G_{i,t}` and scale the expectation by `1 − 1/N`
+/// (chapter 2). With `N = 1` there is no other episode and `b = 0`. The same code scores real
+/// and model episodes, so PAML compares like with like.
 pub fn reinforce_gain_gradient(batch: &Rollouts, policy_std: f64) -> DVector<f64> {
     let n = batch.episodes.len() as f64;
     let togo: Vec<Vec<f64>> = batch
@@ -31,13 +34,13 @@ pub fn reinforce_gain_gradient(batch: &Rollouts, policy_std: f64) -> DVector<f64
         .map(|e| reward_to_go(&e.rewards, 1.0))
         .collect();
     let horizon = togo.iter().map(Vec::len).max().unwrap_or(0);
-    let baseline: Vec<f64> = (0..horizon)
-        .map(|t| togo.iter().map(|g| g[t]).sum::<f64>() / n)
+    let sums: Vec<f64> = (0..horizon)
+        .map(|t| togo.iter().map(|g| g[t]).sum::<f64>())
         .collect();
     let mut g = DVector::zeros(ACT_DIM * RELEVANT);
     for (e, togo) in batch.episodes.iter().zip(&togo) {
         for t in 0..e.rewards.len() {
-            let weight = (togo[t] - baseline[t]) / (policy_std * n);
+            let weight = (togo[t] - leave_one_out(sums[t], togo[t], n)) / (policy_std * n);
             for j in 0..ACT_DIM {
                 for k in 0..RELEVANT {
                     g[k_index(j, k)] += e.eta[t][j] * e.states[t][k] * weight;
@@ -48,6 +51,15 @@ pub fn reinforce_gain_gradient(batch: &Rollouts, policy_std: f64) -> DVector<f64
     g
 }
 // ANCHOR_END: reinforce_gain_gradient
+
+/// The mean of the other `n − 1` values, `(sum − own)/(n − 1)`; 0 when there is no other.
+fn leave_one_out(sum: f64, own: f64, n: f64) -> f64 {
+    if n > 1.0 {
+        (sum - own) / (n - 1.0)
+    } else {
+        0.0
+    }
+}
 
 // ANCHOR: model_noise
 /// The noises of `N` model episodes, drawn once: start states `x_{i,0}` (the real batch's),
@@ -221,12 +233,13 @@ pub fn model_gradient(
 /// X₀ = 0,   X_{t+1} = (sI + wJ) X_t + B̂ K X_t^{0:2} + Ψ(x_t, a_t, ε_t)
 /// ```
 ///
-/// every piece of `ĝ = (1/N) Σ_{i,t} ψ_{i,t} (G_{i,t} − b_t)` has a derivative:
+/// every piece of `ĝ = (1/N) Σ_{i,t} ψ_{i,t} (G_{i,t} − b_{i,t})` has a derivative:
 /// `∂ψ_{jk} = η_j ∂x_k / σ_a` (the score `ψ = η xᵀ/σ_a`), `∂r_t = −2 x_tᵀ X_t^{0:2} − 2c a_tᵀ K
-/// X_t^{0:2}`, `∂G_t = Σ_{t'≥t} ∂r_{t'}`, `∂b_t = (1/N) Σ_i ∂G_{i,t}`, so
+/// X_t^{0:2}`, `∂G_t = Σ_{t'≥t} ∂r_{t'}`, `∂b_{i,t} = (1/(N−1)) Σ_{j≠i} ∂G_{j,t}` (the
+/// leave-one-out baseline of [`reinforce_gain_gradient`]), so
 ///
 /// ```text
-/// ∂ĝ = (1/N) Σ_{i,t} [ ∂ψ_{i,t} (G_{i,t} − b_t) + ψ_{i,t} (∂G_{i,t} − ∂b_t) ] .
+/// ∂ĝ = (1/N) Σ_{i,t} [ ∂ψ_{i,t} (G_{i,t} − b_{i,t}) + ψ_{i,t} (∂G_{i,t} − ∂b_{i,t}) ] .
 /// ```
 pub fn paml_loss_grad(
     system: &RotatingSystem,
@@ -262,19 +275,21 @@ pub fn paml_loss_grad(
         togo.push(reward_to_go(&e.rewards, 1.0));
         dtogo.push(d);
     }
-    let baseline: Vec<f64> = (0..horizon)
-        .map(|t| togo.iter().map(|g| g[t]).sum::<f64>() / n)
+    // ANCHOR_END: paml_loss_grad
+    // ANCHOR: paml_loss_jacobian
+    let sums: Vec<f64> = (0..horizon)
+        .map(|t| togo.iter().map(|g| g[t]).sum::<f64>())
         .collect();
-    let mut dbaseline = vec![0.0; horizon * p];
+    let mut dsums = vec![0.0; horizon * p];
     for d in &dtogo {
-        for (b, v) in dbaseline.iter_mut().zip(d) {
-            *b += v / n;
+        for (b, v) in dsums.iter_mut().zip(d) {
+            *b += v;
         }
     }
     let mut jac = DMatrix::zeros(ACT_DIM * RELEVANT, p);
     for (i, e) in batch.episodes.iter().enumerate() {
         for t in 0..horizon {
-            let adv = togo[i][t] - baseline[t];
+            let adv = togo[i][t] - leave_one_out(sums[t], togo[i][t], n);
             for j in 0..ACT_DIM {
                 for kk in 0..RELEVANT {
                     let row = k_index(j, kk);
@@ -282,7 +297,8 @@ pub fn paml_loss_grad(
                     let psi = eta * e.states[t][kk];
                     let dx = &tangents[i][t][kk * p..(kk + 1) * p];
                     for c in 0..p {
-                        let dadv = dtogo[i][t * p + c] - dbaseline[t * p + c];
+                        let own = dtogo[i][t * p + c];
+                        let dadv = own - leave_one_out(dsums[t * p + c], own, n);
                         jac[(row, c)] += eta * adv * dx[c] + psi * dadv;
                     }
                 }
@@ -294,7 +310,7 @@ pub fn paml_loss_grad(
     let grad = jac.transpose() * &residual * -2.0;
     Ok((residual.norm_squared(), grad))
 }
-// ANCHOR_END: paml_loss_grad
+// ANCHOR_END: paml_loss_jacobian
 
 /// The PAML loss alone (what [`paml_loss_grad`] returns first).
 pub fn paml_loss(
