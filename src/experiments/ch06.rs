@@ -51,6 +51,7 @@ pub struct Score {
     pub greedy_return: f64,
 }
 
+// ANCHOR: chain_trial
 /// Scores one method on `per_pair` sampled transitions per pair, drawn from `seed`.
 pub fn chain_trial(
     mdp: &FiniteMdp,
@@ -70,6 +71,7 @@ pub fn chain_trial(
         greedy_return,
     })
 }
+// ANCHOR_END: chain_trial
 
 /// One cell of a sweep: a class, a method, a sample size and its trials.
 #[derive(Debug, Clone)]

@@ -72,6 +72,7 @@ pub fn chain_classes() -> Vec<(&'static str, BlockClass)> {
     ]
 }
 
+// ANCHOR: learned_values
 /// The value `V̂` and action values `Q̂` a method computes from `data`: value iteration in the
 /// fitted model (to `10⁻¹⁰`) for MLE and VAML (value class spanned by `features`),
 /// [`CHAIN_ITERATIONS`] steps of IterVAML.
@@ -98,3 +99,4 @@ pub fn learned_values(
         }
     }
 }
+// ANCHOR_END: learned_values
