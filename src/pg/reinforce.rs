@@ -460,6 +460,7 @@ impl Reinforce {
     }
 
     // ANCHOR: train
+    // ANCHOR: train_sample
     /// One update: sample N trajectories, estimate ∇J(θ), take one ascent step.
     ///
     /// Stops with [`Error::NonFinite`] naming the first quantity (observation, reward, loss,
@@ -488,6 +489,8 @@ impl Reinforce {
             return Err(non_finite(quantity));
         }
 
+        // ANCHOR_END: train_sample
+        // ANCHOR: train_estimate
         // 2. Weight every step (the whole return in chapter 1; reward-to-go or a baseline in
         //    chapter 2) and estimate ∇J(θ) = (1/N) Σ_i Σ_t w_{i,t} ∇log π_θ(a_t|s_t).
         //    With `gae_lambda` the advantages are GAE(γ, λ) (chapter 4).
@@ -510,6 +513,8 @@ impl Reinforce {
             return Err(non_finite("policy gradient"));
         }
 
+        // ANCHOR_END: train_estimate
+        // ANCHOR: train_step
         // 3. Step. Chapter 1: ascend θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
         //    Chapter 3: the natural gradient θ + α F⁻¹ĝ, or TRPO's trust-region step.
         let mut optimizer = s.optimizer.clone();
@@ -526,6 +531,8 @@ impl Reinforce {
             return Err(non_finite("parameter"));
         }
 
+        // ANCHOR_END: train_step
+        // ANCHOR: train_refit
         // 4. Refit the baseline on this batch's rewards-to-go, after it was used: the weights
         //    above come from V_φ fitted on earlier batches only, which keeps ĝ unbiased.
         let mut value = s.value.clone();
@@ -542,6 +549,8 @@ impl Reinforce {
             }
         }
 
+        // ANCHOR_END: train_refit
+        // ANCHOR: train_commit
         let entropy = mean_entropy(&s.policy, &batch);
         s.policy.set_params(&theta)?;
         s.optimizer = optimizer;
@@ -568,6 +577,9 @@ impl Reinforce {
     }
 }
 
+// ANCHOR_END: train_commit
+
+// ANCHOR: train_driver
 /// Trains a fresh policy with `config`, calling `on_iteration` after every update.
 pub fn train(
     config: &ReinforceConfig,
@@ -579,6 +591,7 @@ pub fn train(
     }
     Ok(agent.into_run())
 }
+// ANCHOR_END: train_driver
 // ANCHOR_END: train
 
 impl Reinforce {

@@ -379,7 +379,9 @@ impl Ppo {
         Ok(self.state.logs.last().expect("just pushed"))
     }
 }
+// ANCHOR_END: ppo
 
+// ANCHOR: ppo_train
 /// Trains PPO with `config`, calling `on_update` after every update.
 pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<PpoRun> {
     let mut agent = Ppo::new(config)?;
@@ -388,4 +390,4 @@ pub fn train(config: &PpoConfig, on_update: &mut dyn FnMut(&PpoLog)) -> Result<P
     }
     Ok(agent.into_run())
 }
-// ANCHOR_END: ppo
+// ANCHOR_END: ppo_train

@@ -135,6 +135,8 @@ pub fn minibatch_loss_and_grad(
         let (mean, std) = (stats::mean(&adv), stats::std_sample(&adv));
         adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
     }
+    // ANCHOR_END: minibatch_loss
+    // ANCHOR: minibatch_grads
     let clip = config.clip_vloss.then_some(config.clip_coef);
     // Actor and critic are separate networks, so their gradients are computed on two threads
     // at once (the same arithmetic either way: bitwise deterministic).
@@ -187,4 +189,4 @@ pub fn minibatch_loss_and_grad(
     );
     (grad, samples)
 }
-// ANCHOR_END: minibatch_loss
+// ANCHOR_END: minibatch_grads
