@@ -253,6 +253,8 @@ impl LinearSystem {
         self.gains.len()
     }
 
+    // ANCHOR_END: linear_system
+    // ANCHOR: linear_system_data
     /// `n` transitions `(X_i, X'_i)` drawn from `rng`.
     pub fn sample(&self, n: usize, rng: &mut Rng) -> ContinuousData {
         let d = self.dim();
@@ -303,7 +305,7 @@ impl LinearSystem {
         Ok((sq + (beta_hat - beta).powi(2)).sqrt())
     }
 }
-// ANCHOR_END: linear_system
+// ANCHOR_END: linear_system_data
 
 /// The Gaussian classes: `("per-dimension", matched)` and `("shared", mismatched)`.
 pub fn gaussian_classes(dim: usize) -> Vec<(&'static str, LinearGaussianClass)> {

@@ -332,6 +332,8 @@ impl MlpModel {
         })
     }
 
+    // ANCHOR_END: mlp_model
+    // ANCHOR: mlp_model_fit
     /// `config.steps_per_fit` Adam steps on minibatches of `data`; returns the mean over those
     /// steps of the minibatch loss `(1/|B|) Σ_i Σ_j (standardised residual)²`.
     pub fn fit(&mut self, data: &Transitions) -> Result<f64> {
@@ -378,6 +380,8 @@ impl MlpModel {
         Ok(total / self.config.steps_per_fit as f64)
     }
 
+    // ANCHOR_END: mlp_model_fit
+    // ANCHOR: mlp_model_predict
     fn standardise_inputs(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         DMatrix::from_fn(x.nrows(), x.ncols(), |k, i| {
             (x[(k, i)] - self.x_mean[k]) / self.x_std[k]
@@ -396,7 +400,7 @@ impl MlpModel {
         DVector::from_fn(f.len(), |k, _| self.y_mean[k] + self.y_std[k] * f[k])
     }
 }
-// ANCHOR_END: mlp_model
+// ANCHOR_END: mlp_model_predict
 
 /// Which model class Dyna learns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -616,7 +620,9 @@ impl ModelEnv {
         })
     }
 }
+// ANCHOR_END: model_env
 
+// ANCHOR: model_env_step
 impl Env for ModelEnv {
     fn id(&self) -> &str {
         match self.world {
@@ -680,6 +686,7 @@ impl Env for ModelEnv {
             truncated,
         })
     }
+    // ANCHOR_END: model_env_step
 
     /// The model's state is its current observation.
     fn state(&self) -> Vec<f64> {
@@ -711,7 +718,6 @@ impl Env for ModelEnv {
         Some(self.horizon)
     }
 }
-// ANCHOR_END: model_env
 
 // ANCHOR: k_step
 /// Open-loop k-step prediction: for every real trajectory in `data` (consecutive transitions,

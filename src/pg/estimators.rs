@@ -212,6 +212,8 @@ pub fn step_weights(
                 returns[i] - b
             })
         }
+        // ANCHOR_END: step_weights
+        // ANCHOR: step_weights_rtg
         Estimator::RewardToGo => per_step(&|i, t| tails[i][t]),
         Estimator::TimeBaseline => {
             let horizon = trajs.iter().map(|t| t.len()).max().unwrap_or(0);
@@ -260,7 +262,7 @@ pub fn step_weights(
         }
     })
 }
-// ANCHOR_END: step_weights
+// ANCHOR_END: step_weights_rtg
 
 fn missing(what: &str, estimator: Estimator) -> Error {
     Error::invalid(

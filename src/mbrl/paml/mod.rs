@@ -335,6 +335,8 @@ pub fn paml_loss_and_gradient(
             }
         }
     }
+    // ANCHOR_END: paml_gradient
+    // ANCHOR: paml_gradient_adjoint
     // u = M⁻¹ α and v = M⁻ᵀ ρ, with the matrix M = I − γ P̂_π of the evaluation.
     let (p_pi, _) = policy_matrix_and_reward(&model_mdp, pi)?;
     let m = DMatrix::identity(n, n) - gamma * p_pi;
@@ -371,7 +373,7 @@ pub fn paml_loss_and_gradient(
         .collect();
     Ok((loss, grad))
 }
-// ANCHOR_END: paml_gradient
+// ANCHOR_END: paml_gradient_adjoint
 
 /// How [`fit_paml`] runs gradient descent on the logits.
 #[derive(Debug, Clone, Copy, PartialEq)]
