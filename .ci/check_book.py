@@ -15,7 +15,11 @@ Checks, over every HTML page of the build output:
 and, over the sources:
   - every {{#include FILE:ANCHOR}} names an existing file holding `ANCHOR: name` and
     `ANCHOR_END: name` (mdbook silently includes nothing for a missing anchor);
-  - every non-draft chapter in SUMMARY.md was built.
+  - every non-draft chapter in SUMMARY.md was built;
+  - every algorithm chapter (a page with a `## Key equations` section) has the template the
+    introduction promises: Background, Key equations, Pseudocode, Code, Results, Exercises,
+    Reproduce it, References (`## ` headings, in any order; "Reproduce it: ..." counts);
+  - and it warns (without failing) about an anchored include of more than 60 lines.
 
 Prints one summary line, or one line per failure and exits 1.
 """
@@ -184,6 +188,59 @@ def check_includes(src, failures):
     return n
 
 
+TEMPLATE = ["Background", "Key equations", "Pseudocode", "Code", "Results", "Exercises",
+            "Reproduce it", "References"]
+LONG_INCLUDE = 60
+
+
+def check_template(src, failures):
+    """Algorithm chapters have every section of the template. Returns how many were checked."""
+    n = 0
+    for name in sorted(os.listdir(src)):
+        if not name.endswith(".md"):
+            continue
+        with open(os.path.join(src, name), encoding="utf-8") as f:
+            text = re.sub(r"```.*?```", "", f.read(), flags=re.S)
+        heads = [h.strip() for h in re.findall(r"^## (.+)$", text, flags=re.M)]
+        if "Key equations" not in heads:
+            continue
+        n += 1
+        for section in TEMPLATE:
+            if not any(h == section or h.startswith(section + ":") for h in heads):
+                failures.append(f"{name}: no '## {section}' section (the chapter template)")
+    return n
+
+
+def long_includes(src):
+    """(page, include, lines) of anchored includes longer than LONG_INCLUDE lines."""
+    out = []
+    for name in sorted(os.listdir(src)):
+        if not name.endswith(".md"):
+            continue
+        with open(os.path.join(src, name), encoding="utf-8") as f:
+            text = f.read()
+        for m in INCLUDE_RE.finditer(text):
+            path, _, sel = m.group(2).strip().partition(":")
+            target = os.path.normpath(os.path.join(src, path))
+            if not sel or re.fullmatch(r"[\d:]*", sel) or not os.path.isfile(target):
+                continue
+            with open(target, encoding="utf-8", errors="replace") as f:
+                lines = f.read().split("\n")
+            start = next((i for i, l in enumerate(lines)
+                          if re.search(r"ANCHOR:\s*" + re.escape(sel) + r"(?![\w-])", l)), None)
+            if start is None:
+                continue
+            body = []
+            for l in lines[start + 1:]:
+                if re.search(r"ANCHOR_END:\s*" + re.escape(sel) + r"(?![\w-])", l):
+                    break
+                if "ANCHOR" not in l:
+                    body.append(l)
+            if len(body) > LONG_INCLUDE:
+                out.append((name, m.group(2).strip(), len(body)))
+    return out
+
+
 def source_has_math(md_path):
     """True when a chapter's markdown has $-delimited math outside code."""
     try:
@@ -206,6 +263,9 @@ def main():
         return 1
 
     n_includes = check_includes(src, failures)
+    n_template = check_template(src, failures)
+    for page, inc, n in long_includes(src):
+        print(f"book check: warning: {page}: include {inc} is {n} lines (more than {LONG_INCLUDE})")
 
     pages = {}
     for root, dirs, files in os.walk(build):
@@ -330,7 +390,8 @@ def main():
         print(f"book check: {len(failures)} failure(s)")
         return 1
     print(f"book check: {len(pages)} pages, {n_links} links, {n_images} images, "
-          f"{n_includes} includes, {n_css_urls} stylesheet urls, {n_chapters} chapters OK")
+          f"{n_includes} includes, {n_css_urls} stylesheet urls, {n_chapters} chapters "
+          f"({n_template} in the full template) OK")
     return 0
 
 
