@@ -11,6 +11,8 @@ pub mod ch06;
 pub mod ch07;
 pub mod ch07_linear;
 pub mod common;
+pub mod exact_claims;
+pub mod frontiers;
 pub mod robots;
 
 use std::path::{Path, PathBuf};
@@ -203,6 +205,30 @@ pub const FIGURES: &[FigureSpec] = &[
         about: "Ch. 7: MLE vs PAML on our rotating linear system (2 of 10 dimensions matter), REINFORCE planning in the model, exact true return per round, 8 seeds, and the table with one-step MSEs",
         cost: Cost::Light,
         make: ch07_linear::make_paml_linear,
+    },
+    FigureSpec {
+        name: "pg_not_gradient",
+        about: "Frontiers: the direction without γᵗ against the exact ∇J on random episodic MDPs: the angle across γ (50 instances), and its non-zero circulation (not the gradient of any function)",
+        cost: Cost::Light,
+        make: frontiers::make_pg_not_gradient,
+    },
+    FigureSpec {
+        name: "importance_ratio_horizon",
+        about: "Ch. 3: exact variance of the trajectory importance ratio Π π′/π against the horizon on a 6-state MDP, three policy pairs, and the table up to T = 500",
+        cost: Cost::Light,
+        make: exact_claims::make_importance_ratio_horizon,
+    },
+    FigureSpec {
+        name: "trpo_bound_exact",
+        about: "Ch. 3: the performance-difference lemma, TRPO's surrogate and its lower bounds (max KL and max TV²) computed exactly along a segment of policies on a finite MDP",
+        cost: Cost::Light,
+        make: exact_claims::make_trpo_bound_exact,
+    },
+    FigureSpec {
+        name: "npg_overshoot",
+        about: "Ch. 3: NPG with a fixed step, NPG with a KL-sized step under little damping, and TRPO with the same step and its line search, on CartPole-v1, 5 seeds, 60k steps, and the table of returns and step KLs",
+        cost: Cost::Light,
+        make: exact_claims::make_npg_overshoot,
     },
 ];
 
