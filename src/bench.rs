@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::env::checker::random_action;
-use crate::env::{make, Action, VecEnv, ENV_NAMES};
+use crate::env::{Action, EnvId, VecEnv};
 use crate::error::{Error, Result};
 use crate::nn::{Activation, Mlp};
 
@@ -68,10 +68,10 @@ fn median_rate(mut rate: impl FnMut() -> Result<f64>) -> Result<f64> {
     Ok(rates[REPEATS / 2])
 }
 
-/// Steps per second of env `name` alone under random actions, over `n` steps (resets included;
+/// Steps per second of env `id` alone under random actions, over `n` steps (resets included;
 /// median of [`REPEATS`]).
-fn single_env_rate(name: &str, n: usize) -> Result<f64> {
-    let mut env = make(name)?;
+fn single_env_rate(id: EnvId, n: usize) -> Result<f64> {
+    let mut env = id.make();
     let actions = random_actions(&env.action_space());
     let mut obs = env.reset(Some(0));
     median_rate(|| {
@@ -87,11 +87,11 @@ fn single_env_rate(name: &str, n: usize) -> Result<f64> {
 }
 
 /// Env steps per second (summed over the copies, auto-resets included) of a [`VecEnv`] of 8
-/// copies of `name` over `rounds` vectorized steps, stepped sequentially or in parallel
+/// copies of `id` over `rounds` vectorized steps, stepped sequentially or in parallel
 /// (median of [`REPEATS`]).
-fn vec_env_rate(name: &str, parallel: bool, rounds: usize) -> Result<f64> {
+fn vec_env_rate(id: EnvId, parallel: bool, rounds: usize) -> Result<f64> {
     let width = 8;
-    let mut envs = VecEnv::new(|| make(name), width, 0)?;
+    let mut envs = VecEnv::new(|| Ok(id.make()), width, 0)?;
     envs.set_parallel(parallel);
     let actions = random_actions(&envs.action_space());
     let batches: Vec<&[Action]> = actions.chunks(width).collect();
@@ -104,22 +104,22 @@ fn vec_env_rate(name: &str, parallel: bool, rounds: usize) -> Result<f64> {
     })
 }
 
-/// The table of [`single_env_rate`] and [`vec_env_rate`] for the envs `names` picks.
+/// The table of [`single_env_rate`] and [`vec_env_rate`] for the envs `picks` picks.
 fn rate_table(
     header: &str,
-    picks: impl Fn(&str) -> bool,
+    picks: impl Fn(EnvId) -> bool,
     (single_steps, vec_rounds): (usize, usize),
 ) -> Result<Vec<String>> {
     let mut lines = vec![
         format!("| {header} | one env, one core (steps/s) | VecEnv × 8, sequential (steps/s) | VecEnv × 8, parallel (steps/s) |"),
         "|---|---:|---:|---:|".to_string(),
     ];
-    for (name, id) in ENV_NAMES.iter().filter(|(n, _)| picks(n)) {
+    for id in EnvId::ALL.into_iter().filter(|&id| picks(id)) {
         lines.push(format!(
             "| {id} | {:.2e} | {:.2e} | {:.2e} |",
-            single_env_rate(name, single_steps)?,
-            vec_env_rate(name, false, vec_rounds)?,
-            vec_env_rate(name, true, vec_rounds)?
+            single_env_rate(id, single_steps)?,
+            vec_env_rate(id, false, vec_rounds)?,
+            vec_env_rate(id, true, vec_rounds)?
         ));
     }
     Ok(lines)
@@ -129,12 +129,12 @@ fn rate_table(
 /// one core, and a [`VecEnv`] of 8 copies stepped together (same-step auto-reset), sequentially
 /// and with its rayon-parallel stepping.
 pub fn env_steps() -> Result<Vec<String>> {
-    rate_table("env", |n| !n.starts_with("robot-"), (2_000_000, 50_000))
+    rate_table("env", |id| !id.is_robot(), (2_000_000, 50_000))
 }
 
 /// The same measurements for every rapier robot.
 pub fn robot_steps() -> Result<Vec<String>> {
-    rate_table("robot", |n| n.starts_with("robot-"), (200_000, 25_000))
+    rate_table("robot", EnvId::is_robot, (200_000, 25_000))
 }
 
 /// Forward + backward of a 4-64-64-2 tanh MLP on batches of 512.

@@ -4,11 +4,11 @@
 //! The algorithms keep only env-independent defaults ([`PpoConfig::default`],
 //! [`PpoConfig::pendulum`], [`PpoConfig::mujoco`], [`ReinforceConfig::default`]); the functions
 //! here pick among them by env and record why each env differs. An env is recognized by its
-//! registry id (`env::make(name)?.id()`), so a short name (`robot-hopper`) and its id
+//! [`EnvId`] (parsed from the name), so a short name (`robot-hopper`) and its id
 //! (`RapierHopper-v0`) get the same settings; a name no env has gets the generic defaults, and
 //! the algorithm's constructor then reports the bad name.
 
-use crate::env;
+use crate::env::EnvId;
 use crate::mbrl::dyna_continuous::{ContinuousDynaConfig, DynaModel};
 use crate::mbrl::env_model::{MlpModelConfig, RewardSource};
 use crate::pg::estimators::Estimator;
@@ -17,16 +17,16 @@ use crate::pg::ppo::PpoConfig;
 use crate::pg::reinforce::{ReinforceConfig, UpdateRule};
 use crate::pg::trpo::TrustRegionConfig;
 
-/// The registry id of `env` (`CartPole-v1` for `cartpole`), or `env` itself if no env has
-/// that name.
-fn id(env: &str) -> String {
-    env::make(env).map_or_else(|_| env.to_string(), |e| e.id().to_string())
+/// The env named `env` (`EnvId::CartPole` for `cartpole` or `CartPole-v1`), or `None` if no env
+/// has that name.
+fn id(env: &str) -> Option<EnvId> {
+    env.parse().ok()
 }
 
 /// Pendulum-v1's task: the classic pendulum and the rapier one (same reward, limits and episode
 /// length).
 fn is_pendulum(env: &str) -> bool {
-    matches!(id(env).as_str(), "Pendulum-v1" | "RapierPendulum-v0")
+    matches!(id(env), Some(EnvId::Pendulum | EnvId::RapierPendulum))
 }
 
 // ANCHOR: ppo
@@ -46,10 +46,10 @@ fn is_pendulum(env: &str) -> bool {
 /// assert_eq!(cartpole.env, "CartPole-v1");
 /// ```
 pub fn ppo(env: &str) -> PpoConfig {
-    match id(env).as_str() {
-        "Pendulum-v1" => PpoConfig::pendulum(),
+    match id(env) {
+        Some(EnvId::Pendulum) => PpoConfig::pendulum(),
         // At 200k steps one seed in three still lets the rod fall in some evaluation episodes.
-        "RapierPendulum-v0" => PpoConfig {
+        Some(EnvId::RapierPendulum) => PpoConfig {
             env: env.into(),
             total_steps: 300_000,
             ..PpoConfig::pendulum()
@@ -57,16 +57,16 @@ pub fn ppo(env: &str) -> PpoConfig {
         // With CleanRL's entropy bonus of 0.01, one of the book's three seeds balances for
         // 500 steps and then collapses to ~170 around 320k steps; without it (SB3's and
         // rl-zoo's default), all three hold 500 to the end.
-        "RapierCartPole-v0" => PpoConfig {
+        Some(EnvId::RapierCartPole) => PpoConfig {
             env: env.into(),
             ent_coef: 0.0,
             ..PpoConfig::default()
         },
-        "RapierCartPoleContinuous-v0" => PpoConfig {
+        Some(EnvId::RapierCartPoleContinuous) => PpoConfig {
             env: env.into(),
             ..PpoConfig::pendulum()
         },
-        "RapierReacher-v0" => PpoConfig {
+        Some(EnvId::RapierReacher) => PpoConfig {
             total_steps: 300_000,
             ..PpoConfig::mujoco(env)
         },
@@ -76,7 +76,7 @@ pub fn ppo(env: &str) -> PpoConfig {
         // standing still the safest policy (seed 2: 1000 steps, −0.1 m); 0.997 shuffles
         // (1000 steps, 2.5 m); 0.995 hops (724 steps, 12.3 m). Twice the budget at γ = 0.99
         // made the deterministic policies fall sooner, not later.
-        "RapierHopper-v0" => PpoConfig {
+        Some(EnvId::RapierHopper) => PpoConfig {
             gamma: 0.995,
             ..PpoConfig::mujoco(env)
         },
@@ -157,16 +157,16 @@ pub fn trpo(env: &str) -> ReinforceConfig {
         gae_lambda: Some(0.97),
         ..trpo_chapter3(env)
     };
-    match id(env).as_str() {
-        "RapierCartPole-v0" => robot(100_000, 10),
-        "RapierPendulum-v0" => robot(400_000, 20),
-        "RapierAcrobot-v0" => robot(100_000, 10),
+    match id(env) {
+        Some(EnvId::RapierCartPole) => robot(100_000, 10),
+        Some(EnvId::RapierPendulum) => robot(400_000, 20),
+        Some(EnvId::RapierAcrobot) => robot(100_000, 10),
         // Many small batches: with 100 episodes per batch (5000 steps) TRPO stalls near half the
         // random policy's distance; 20 episodes give 5× the updates for the same samples.
-        "RapierReacher-v0" => robot(2_000_000, 20),
+        Some(EnvId::RapierReacher) => robot(2_000_000, 20),
         // γ = 0.995 for both learners, as PPO's (see [`ppo`]): under 0.99 TRPO's seed 3 fell
         // after 388 steps on average; under 0.995 it stays up for all 1000.
-        "RapierHopper-v0" => ReinforceConfig {
+        Some(EnvId::RapierHopper) => ReinforceConfig {
             gamma: 0.995,
             ..robot(1_000_000, 20)
         },

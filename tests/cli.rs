@@ -244,7 +244,7 @@ fn bad_arguments_give_one_clear_line() {
     let cases: &[(&[&str], &str)] = &[
         (
             &["train", "reinforce", "--env", "mountaincar"],
-            "env = mountaincar",
+            "invalid value 'mountaincar' for '--env <ENV>' [possible values: cartpole, pendulum,",
         ),
         (&["train", "reinforce", "--lr", "-1"], "learning_rate = -1"),
         (
@@ -335,7 +335,7 @@ fn bad_arguments_give_one_clear_line() {
                 "--actions",
                 "[1]",
             ],
-            "env = nope",
+            "invalid value 'nope' for '--env <ENV>'",
         ),
     ];
     for (args, needle) in cases {
@@ -666,6 +666,12 @@ fn categorical_flags_list_their_choices() {
             "[possible values: linear, mlp, true]",
         ),
         (&["train", "ppo", "--norm-obs", "maybe"], "invalid value 'maybe'"),
+        (
+            &["train", "dyna", "--env", "hopper"],
+            "[possible values: cartpole, pendulum, acrobot, short-corridor, dyna-maze, \
+             blocking-maze, shortcut-maze, robot-cartpole, robot-cartpole-continuous, \
+             robot-pendulum, robot-acrobot, robot-reacher, robot-hopper]",
+        ),
     ] {
         assert_refused(args, needle);
     }
@@ -673,6 +679,38 @@ fn categorical_flags_list_their_choices() {
     let o = rlbook(&["train", "reinforce", "--help"]);
     assert!(o.status.success());
     assert!(stdout(&o).contains("rtg-time-baseline"), "{}", stdout(&o));
+    // Every env is listed with its registry id, which --env takes as well, in any case for
+    // the short names.
+    let text = stdout(&rlbook(&["train", "ppo", "--help"]));
+    for id in rlbook::env::EnvId::ALL {
+        let listed = text.lines().map(str::trim).any(|l| {
+            l.strip_prefix(&format!("- {}:", id.name()))
+                .is_some_and(|rest| rest.trim() == id.to_string())
+        });
+        assert!(listed, "{id} in {text}");
+    }
+    let out = std::env::temp_dir().join(format!("rlbook-cli-env-id-{}", std::process::id()));
+    for env in ["RapierPendulum-v0", "Robot-Pendulum"] {
+        let o = rlbook(&[
+            "train",
+            "trpo",
+            "--env",
+            env,
+            "--iters",
+            "1",
+            "--episodes",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{env}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains("trpo on robot-pendulum"),
+            "{}",
+            stdout(&o)
+        );
+    }
+    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]

@@ -25,6 +25,34 @@ fn every_registered_env_passes_the_checker() {
 }
 
 #[test]
+fn env_ids_parse_from_names_and_ids_and_build_their_env() {
+    use rlbook::env::EnvId;
+    assert_eq!(EnvId::ALL.len(), ENV_NAMES.len());
+    for (id, (name, registry)) in EnvId::ALL.into_iter().zip(ENV_NAMES) {
+        assert_eq!((id.name(), id.registry_id()), (*name, *registry));
+        assert_eq!(id.to_string(), *registry);
+        assert_eq!(name.parse::<EnvId>().unwrap(), id);
+        assert_eq!(name.to_uppercase().parse::<EnvId>().unwrap(), id);
+        assert_eq!(registry.parse::<EnvId>().unwrap(), id);
+        assert_eq!(EnvId::from_registry_id(registry), Some(id));
+        let env = id.make();
+        assert_eq!(env.id(), *registry);
+        assert_eq!(env.env_id(), Some(id));
+        assert_eq!(id.is_robot(), name.starts_with("robot-"));
+    }
+    // Registry ids are exact; short names ignore case.
+    assert!("cartpole-v1".parse::<EnvId>().is_err());
+    let err = "mountaincar".parse::<EnvId>().unwrap_err().to_string();
+    assert!(
+        err.starts_with("env = mountaincar: must be one of cartpole, pendulum, acrobot,"),
+        "{err}"
+    );
+    assert_eq!(err, make("mountaincar").err().unwrap().to_string());
+    let mdp = FiniteMdp::random(3, 2, 0.9, 1).unwrap();
+    assert_eq!(mdp.env_id(), None);
+}
+
+#[test]
 fn finite_mdps_pass_the_checker() {
     let mdp = FiniteMdp::random(5, 3, 0.9, 4).unwrap();
     let mut env = TimeLimit::new(mdp, 50).unwrap();

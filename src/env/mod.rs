@@ -8,6 +8,7 @@
 //! - [`classic`]: CartPole-v1, Pendulum-v1, Acrobot-v1, matched to gymnasium 1.4 step for step;
 //! - [`robots`]: cart-pole, pendulum, acrobot, reacher and hopper simulated with rapier;
 //! - [`tabular`]: finite MDPs with explicit dynamics, where exact answers exist;
+//! - [`EnvId`]: the envs [`make`] builds, as a type (parsed from a short name or registry id);
 //! - [`wrappers`]: [`TimeLimit`], [`RewardShift`], [`RecordEpisodeStatistics`], [`NanGuard`],
 //!   each written as a [`wrappers::Wrapper`] that overrides only what it changes;
 //! - [`VecEnv`]: `N` copies stepped together, with auto-reset;
@@ -17,6 +18,7 @@
 
 pub mod checker;
 pub mod classic;
+mod id;
 pub mod normalize;
 pub mod robots;
 mod snapshot;
@@ -25,6 +27,7 @@ mod vec_env;
 pub mod wrappers;
 
 pub use checker::check_env;
+pub use id::EnvId;
 pub(crate) use snapshot::snapshot_via_state;
 pub use snapshot::{cannot_snapshot, EnvSnapshot, WrapperSnapshot};
 pub use vec_env::{VecEnv, VecStep};
@@ -190,6 +193,11 @@ pub struct Step {
 pub trait Env: Send {
     /// Registry id, e.g. `CartPole-v1`.
     fn id(&self) -> &str;
+    /// The registry's name for this env ([`EnvId::from_registry_id`] of [`Env::id`]), or `None`
+    /// for an env the registry does not build (a finite MDP loaded from a file, a learned model).
+    fn env_id(&self) -> Option<EnvId> {
+        EnvId::from_registry_id(self.id())
+    }
     /// The observation space.
     fn observation_space(&self) -> Space;
     /// The action space.
@@ -308,27 +316,14 @@ pub(crate) fn checked_state<const N: usize>(state: &[f64], layout: &str) -> Resu
     Ok(arr)
 }
 
-/// Short names accepted by [`make`], with the registry ids they stand for.
-pub const ENV_NAMES: &[(&str, &str)] = &[
-    ("cartpole", "CartPole-v1"),
-    ("pendulum", "Pendulum-v1"),
-    ("acrobot", "Acrobot-v1"),
-    ("short-corridor", "ShortCorridor"),
-    ("dyna-maze", "DynaMaze"),
-    ("blocking-maze", "BlockingMaze"),
-    ("shortcut-maze", "ShortcutMaze"),
-    ("robot-cartpole", "RapierCartPole-v0"),
-    ("robot-cartpole-continuous", "RapierCartPoleContinuous-v0"),
-    ("robot-pendulum", "RapierPendulum-v0"),
-    ("robot-acrobot", "RapierAcrobot-v0"),
-    ("robot-reacher", "RapierReacher-v0"),
-    ("robot-hopper", "RapierHopper-v0"),
-];
+/// Short names accepted by [`make`], with the registry ids they stand for (the names and ids
+/// of [`EnvId::ALL`]).
+pub const ENV_NAMES: &[(&str, &str)] = &EnvId::names();
 
-/// Builds an env by short name or registry id, wrapped in [`TimeLimit`] with the registry's
-/// episode limit (CartPole-v1 500, Pendulum-v1 200, Acrobot-v1 500; each robot's in
-/// [`robots`]), as gymnasium's `make` does. Sutton & Barto's mazes ([`tabular::GridMaze`]) have
-/// no time limit, as in the book.
+/// Builds an env by short name or registry id ([`EnvId`]'s [`FromStr`](std::str::FromStr)),
+/// wrapped in [`TimeLimit`] with the registry's episode limit (CartPole-v1 500, Pendulum-v1 200,
+/// Acrobot-v1 500; each robot's in [`robots`]), as gymnasium's `make` does. Sutton & Barto's
+/// mazes ([`tabular::GridMaze`]) have no time limit, as in the book. See [`EnvId::make`].
 ///
 /// # Examples
 ///
@@ -345,38 +340,5 @@ pub const ENV_NAMES: &[(&str, &str)] = &[
 /// # Ok::<(), rlbook::Error>(())
 /// ```
 pub fn make(name: &str) -> Result<Box<dyn Env>> {
-    fn limited<E: Env + 'static>(env: E) -> Result<Box<dyn Env>> {
-        let limit = env.max_episode_steps().unwrap_or(usize::MAX);
-        Ok(Box::new(TimeLimit::new(env, limit)?))
-    }
-    let short = ENV_NAMES
-        .iter()
-        .find(|(short, id)| name.eq_ignore_ascii_case(short) || name == *id)
-        .map(|(short, _)| *short);
-    match short {
-        Some("cartpole") => limited(classic::CartPole::new()),
-        Some("pendulum") => limited(classic::Pendulum::new()),
-        Some("acrobot") => limited(classic::Acrobot::new()),
-        Some("robot-cartpole") => limited(robots::RapierCartPole::new()),
-        Some("robot-cartpole-continuous") => limited(robots::RapierCartPole::continuous()),
-        Some("robot-pendulum") => limited(robots::RapierPendulum::new()),
-        Some("robot-acrobot") => limited(robots::RapierAcrobot::new()),
-        Some("robot-reacher") => limited(robots::RapierReacher::new()),
-        Some("robot-hopper") => limited(robots::RapierHopper::new()),
-        Some("short-corridor") => Ok(Box::new(TimeLimit::new(
-            tabular::short_corridor(),
-            tabular::SHORT_CORRIDOR_MAX_STEPS,
-        )?)),
-        Some("dyna-maze") => Ok(Box::new(tabular::GridMaze::dyna_maze())),
-        Some("blocking-maze") => Ok(Box::new(tabular::GridMaze::blocking_maze())),
-        Some("shortcut-maze") => Ok(Box::new(tabular::GridMaze::shortcut_maze())),
-        _ => {
-            let names: Vec<&str> = ENV_NAMES.iter().map(|(s, _)| *s).collect();
-            Err(Error::invalid(
-                "env",
-                name,
-                format!("must be one of {}", names.join(", ")),
-            ))
-        }
-    }
+    Ok(name.parse::<EnvId>()?.make())
 }

@@ -153,12 +153,18 @@ impl<E: Env> TimeLimit<E> {
     /// Wraps `inner`, cutting episodes at `max_steps` (must be ≥ 1).
     pub fn new(inner: E, max_steps: usize) -> Result<Self> {
         check_at_least("max_episode_steps", max_steps, 1)?;
-        Ok(TimeLimit {
+        Ok(Self::registry(inner, max_steps))
+    }
+
+    /// Wraps `inner` with a registry limit, which is ≥ 1 by construction (so unchecked).
+    pub(crate) fn registry(inner: E, max_steps: usize) -> Self {
+        debug_assert!(max_steps >= 1);
+        TimeLimit {
             inner,
             max_steps,
             elapsed: 0,
             done: true,
-        })
+        }
     }
 
     /// Steps taken in the current episode.

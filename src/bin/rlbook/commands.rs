@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::checkpoint;
-use rlbook::env::{self, ENV_NAMES};
+use rlbook::env;
 use rlbook::error::{check_at_least, Error, Result};
 use rlbook::pg::ppo::TrainedPolicy;
 use rlbook::pg::reinforce::Reinforce;
@@ -43,10 +43,11 @@ pub fn bench(name: Option<&str>, out: &Path) -> Result<()> {
 
 /// One line per env: its short name, id, spaces and time limit.
 pub fn envs() -> Result<()> {
-    for (short, _) in ENV_NAMES {
-        let e = env::make(short)?;
+    for id in env::EnvId::ALL {
+        let e = id.make();
         println!(
-            "{short:<10} {:<13} obs {}  action {}  limit {}",
+            "{:<10} {:<13} obs {}  action {}  limit {}",
+            id.name(),
             e.id(),
             e.observation_space().describe(),
             e.action_space().describe(),
@@ -147,9 +148,9 @@ pub fn eval(
 }
 
 /// Replays actions from a state under the gymnasium oracle protocol, one JSON line per step.
-pub fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
+pub fn replay(env_id: env::EnvId, state: &str, actions: &str) -> Result<()> {
     let initial: Vec<f64> = serde_json::from_str(state).map_err(|e| Error::json("--state", e))?;
-    let env = env::make(env_name)?;
+    let env = env_id.make();
     let text = if Path::new(actions).is_file() {
         std::fs::read_to_string(actions).map_err(|e| Error::io(actions, e))?
     } else {
@@ -169,7 +170,7 @@ pub fn replay(env_name: &str, state: &str, actions: &str) -> Result<()> {
         _ => text,
     };
     let acts = rlbook::oracle::parse_actions(&array, &env.action_space())?;
-    let rows = rlbook::oracle::replay(env_name, &initial, &acts)?;
+    let rows = rlbook::oracle::replay(env_id.name(), &initial, &acts)?;
     let mut out = String::new();
     for row in rows {
         out.push_str(&serde_json::to_string(&row).map_err(|e| Error::json("row", e))?);

@@ -6,7 +6,7 @@ use clap::Args;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::checkpoint;
-use rlbook::env;
+use rlbook::env::{self, EnvId};
 use rlbook::error::Result;
 use rlbook::mbrl::dyna_continuous::{ContinuousDyna, ContinuousDynaConfig, DynaModel};
 use rlbook::mbrl::env_model::{ModelClass, RewardSource};
@@ -22,8 +22,8 @@ use crate::CliResult;
 #[derive(Args)]
 pub struct DynaArgs {
     /// Env name or id [default: pendulum].
-    #[arg(long)]
-    env: Option<String>,
+    #[arg(long, value_enum, ignore_case = true)]
+    env: Option<EnvId>,
     /// What the planner's imagined episodes are played by [default: mlp].
     #[arg(long, value_enum)]
     model: Option<DynaModel>,
@@ -73,7 +73,7 @@ pub fn train_dyna(args: &DynaArgs) -> CliResult {
         let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
         return driver::drive(agent, &out, checkpoint);
     }
-    let env_name = args.env.clone().unwrap_or_else(|| "pendulum".to_string());
+    let env_name = args.env.unwrap_or(EnvId::Pendulum).name().to_string();
     let model = args.model.unwrap_or(DynaModel::Learned(ModelClass::Mlp));
     let d = presets::dyna(&env_name, model);
     let config = ContinuousDynaConfig {

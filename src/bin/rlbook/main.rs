@@ -37,9 +37,9 @@ enum Command {
     },
     /// Replay actions from a given state under the gymnasium oracle protocol; one JSON line per step.
     Replay {
-        /// Env name or id (cartpole, pendulum, acrobot).
-        #[arg(long)]
-        env: String,
+        /// Env name or id (the oracle recordings are of cartpole, pendulum and acrobot).
+        #[arg(long, value_enum, ignore_case = true)]
+        env: rlbook::env::EnvId,
         /// The initial internal state as a JSON array, e.g. "[0.01, 0, 0.02, 0]".
         #[arg(long)]
         state: String,
@@ -163,7 +163,7 @@ fn main() -> ExitCode {
             env,
             state,
             actions,
-        } => commands::replay(&env, &state, &actions).map_err(Failure::from),
+        } => commands::replay(env, &state, &actions).map_err(Failure::from),
         Command::Eval {
             checkpoint,
             episodes,

@@ -2,6 +2,7 @@
 //! command: Dyna-Q, IterVAML, PAML, PAML on the linear system.
 
 use clap::Args;
+use rlbook::env::EnvId;
 use rlbook::mbrl::dyna::{DynaConfig, ModelKind};
 use rlbook::mbrl::paml_linear::{ModelFit, PamlLinearConfig};
 use rlbook::runlog::write_run;
@@ -14,8 +15,8 @@ use crate::CliResult;
 #[derive(Args)]
 pub struct DynaQArgs {
     /// A tabular env: dyna-maze, blocking-maze or shortcut-maze [default: dyna-maze].
-    #[arg(long)]
-    env: Option<String>,
+    #[arg(long, value_enum, ignore_case = true)]
+    env: Option<EnvId>,
     /// Episodes to play [default: 50].
     #[arg(long)]
     episodes: Option<usize>,
@@ -46,7 +47,7 @@ pub struct DynaQArgs {
 pub fn train_dyna_q(args: &DynaQArgs) -> CliResult {
     let d = DynaConfig::default();
     let config = DynaConfig {
-        env: args.env.clone().unwrap_or(d.env),
+        env: args.env.map_or(d.env, |e| e.name().to_string()),
         seed: args.common.seed.unwrap_or(d.seed),
         episodes: args.episodes.unwrap_or(d.episodes),
         gamma: args.gamma.unwrap_or(d.gamma),

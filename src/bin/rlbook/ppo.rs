@@ -4,7 +4,7 @@ use std::path::Path;
 
 use clap::Args;
 use rlbook::checkpoint;
-use rlbook::env;
+use rlbook::env::{self, EnvId};
 use rlbook::error::{Error, Result};
 use rlbook::pg::ppo::{Ppo, PpoConfig, PpoRun};
 use rlbook::presets;
@@ -18,8 +18,8 @@ use crate::CliResult;
 #[derive(Args)]
 pub struct PpoArgs {
     /// Env name or id [default: cartpole].
-    #[arg(long)]
-    env: Option<String>,
+    #[arg(long, value_enum, ignore_case = true)]
+    env: Option<EnvId>,
     /// Total environment steps (over all parallel envs).
     #[arg(long)]
     steps: Option<usize>,
@@ -112,7 +112,7 @@ impl PpoArgs {
 
     /// The configuration: [`presets::ppo`] for the env with the flags given.
     fn config(&self) -> PpoConfig {
-        let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
+        let env = self.env.unwrap_or(EnvId::CartPole).name().to_string();
         let d = presets::ppo(&env);
         PpoConfig {
             env,

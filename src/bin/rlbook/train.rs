@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
+use rlbook::env::EnvId;
 use rlbook::error::Error;
 use rlbook::optim::OptimizerKind;
 use rlbook::pg::estimators::Estimator;
@@ -63,8 +64,8 @@ impl Common {
 #[derive(Args)]
 pub struct PgArgs {
     /// Env name or id [default: cartpole].
-    #[arg(long)]
-    pub env: Option<String>,
+    #[arg(long, value_enum, ignore_case = true)]
+    pub env: Option<EnvId>,
     /// Number of updates (with --resume: the new total).
     #[arg(long)]
     pub iters: Option<usize>,
@@ -179,7 +180,7 @@ fn train_pg(
         let out = common.out.clone().unwrap_or_else(|| dir.clone());
         return driver::drive(agent, &out, checkpoint);
     }
-    let env = pg.env.clone().unwrap_or_else(|| "cartpole".to_string());
+    let env = pg.env.unwrap_or(EnvId::CartPole).name().to_string();
     let mut defaults = match algorithm {
         "npg" => presets::npg(&env),
         "trpo" => presets::trpo(&env),

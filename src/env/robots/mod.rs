@@ -42,7 +42,7 @@ pub use reacher::RapierReacher;
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{Action, Env, Space};
+use crate::env::{Action, Env, EnvId, Space};
 use crate::error::{Error, Result};
 
 /// One piece of a robot's picture, in world coordinates (metres).
@@ -109,13 +109,18 @@ const YELLOW: [u8; 3] = [204, 204, 0];
 
 /// The robot with registry id `id` (not wrapped in a time limit), or `None`.
 pub fn robot_by_id(id: &str) -> Option<Box<dyn Robot>> {
+    EnvId::from_registry_id(id).and_then(robot)
+}
+
+/// The robot `id` (not wrapped in a time limit), or `None` for an env that is not a robot.
+pub fn robot(id: EnvId) -> Option<Box<dyn Robot>> {
     Some(match id {
-        "RapierCartPole-v0" => Box::new(RapierCartPole::new()),
-        "RapierCartPoleContinuous-v0" => Box::new(RapierCartPole::continuous()),
-        "RapierPendulum-v0" => Box::new(RapierPendulum::new()),
-        "RapierAcrobot-v0" => Box::new(RapierAcrobot::new()),
-        "RapierReacher-v0" => Box::new(RapierReacher::new()),
-        "RapierHopper-v0" => Box::new(RapierHopper::new()),
+        EnvId::RapierCartPole => Box::new(RapierCartPole::new()),
+        EnvId::RapierCartPoleContinuous => Box::new(RapierCartPole::continuous()),
+        EnvId::RapierPendulum => Box::new(RapierPendulum::new()),
+        EnvId::RapierAcrobot => Box::new(RapierAcrobot::new()),
+        EnvId::RapierReacher => Box::new(RapierReacher::new()),
+        EnvId::RapierHopper => Box::new(RapierHopper::new()),
         _ => return None,
     })
 }
