@@ -1,6 +1,8 @@
-//! The one run driver of the resumable algorithms: the run folder, the progress bar, a
+//! The run drivers. [`drive`] runs the resumable algorithms: the run folder, the progress bar, a
 //! checkpoint every K updates, the pause at `--stop-at`, the save when training stops on a NaN,
-//! the final save and the closing one-line summary.
+//! the final save and the closing one-line summary; [`continue_run`] resumes one. [`run_to_end`]
+//! runs the algorithms that go start to end in one call: it times the run, writes the run folder
+//! and prints the closing line.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -10,8 +12,10 @@ use rlbook::checkpoint;
 use rlbook::error::{check_at_least, Error, Result};
 use rlbook::pg::reinforce::Reinforce;
 use rlbook::runlog::write_run;
+use serde::Serialize;
 
 use crate::commands::checkpoint_path;
+use crate::train::Common;
 use crate::{CliResult, Failure};
 
 /// The checkpoint flags of the algorithms whose runs can be paused and continued bitwise.
@@ -83,6 +87,24 @@ pub fn refuse_config_flags(given: &[(&'static str, bool)], budget: &str) -> Resu
     }
 }
 
+/// `--resume DIR`: refuses the configuration flags `given` (only the budget flags `budget` may
+/// change), loads the `algorithm` run saved in `dir`, lets `set_budget` apply the budget flags,
+/// and drives it on, saving into `--out` or else back into `dir`.
+pub fn continue_run<A: Resumable>(
+    dir: &Path,
+    algorithm: &str,
+    (given, budget): (&[(&'static str, bool)], &str),
+    set_budget: impl FnOnce(&mut A) -> Result<()>,
+    common: &Common,
+    ck: &CheckpointArgs,
+) -> CliResult {
+    refuse_config_flags(given, budget)?;
+    let mut agent: A = resume(dir, algorithm)?;
+    set_budget(&mut agent)?;
+    let out = common.out.clone().unwrap_or_else(|| dir.to_path_buf());
+    drive(agent, &out, ck)
+}
+
 /// Runs `agent` to the end of its budget (or to `--stop-at`), saving into `out`.
 pub fn drive<A: Resumable>(mut agent: A, out: &Path, ck: &CheckpointArgs) -> CliResult {
     check_at_least("checkpoint_every", ck.checkpoint_every, 1)?;
@@ -133,6 +155,45 @@ pub fn drive<A: Resumable>(mut agent: A, out: &Path, ck: &CheckpointArgs) -> Cli
     agent.save_run(out)?;
     bar.finish_and_clear();
     println!("{}", agent.summary(out)?);
+    Ok(())
+}
+
+/// What a run that goes start to end in one call leaves for its run folder and closing line.
+pub struct Finished<L, C> {
+    /// The algorithm's name in summary.json.
+    pub algorithm: &'static str,
+    /// The rows of metrics.csv.
+    pub logs: Vec<L>,
+    /// The configuration summary.json records.
+    pub config: C,
+    /// The summary's final return.
+    pub final_return: f64,
+    /// The summary's env steps.
+    pub env_steps: usize,
+    /// The closing line, before its timing and run folder.
+    pub line: String,
+}
+
+/// Runs `train` once, timed, then writes metrics.csv and summary.json into `--out` and prints
+/// the closing line with the wall time and the folder.
+pub fn run_to_end<L: Serialize, C: Serialize>(
+    common: &Common,
+    train: impl FnOnce() -> Result<Finished<L, C>>,
+) -> CliResult {
+    let out = common.out_dir();
+    let started = std::time::Instant::now();
+    let run = train()?;
+    let wall_s = started.elapsed().as_secs_f64();
+    write_run(
+        &out,
+        run.algorithm,
+        &run.logs,
+        &run.config,
+        run.final_return,
+        run.env_steps,
+        wall_s,
+    )?;
+    println!("{} in {wall_s:.2} s -> {}", run.line, out.display());
     Ok(())
 }
 

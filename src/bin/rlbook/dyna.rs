@@ -54,24 +54,21 @@ pub struct DynaArgs {
 pub fn train_dyna(args: &DynaArgs) -> CliResult {
     let checkpoint = &args.checkpoint;
     if let Some(dir) = &checkpoint.resume {
-        driver::refuse_config_flags(
-            &[
-                ("--env", args.env.is_some()),
-                ("--seed", args.common.seed.is_some()),
-                ("--model", args.model.is_some()),
-                ("--episodes", args.episodes.is_some()),
-                ("--planning-steps", args.planning_steps.is_some()),
-                ("--horizon", args.horizon.is_some()),
-                ("--reward", args.reward.is_some()),
-            ],
-            "--steps",
-        )?;
-        let mut agent: ContinuousDyna = driver::resume(dir, "dyna")?;
-        if let Some(steps) = args.steps {
-            agent.set_real_steps(steps)?;
-        }
-        let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
-        return driver::drive(agent, &out, checkpoint);
+        let given = [
+            ("--env", args.env.is_some()),
+            ("--seed", args.common.seed.is_some()),
+            ("--model", args.model.is_some()),
+            ("--episodes", args.episodes.is_some()),
+            ("--planning-steps", args.planning_steps.is_some()),
+            ("--horizon", args.horizon.is_some()),
+            ("--reward", args.reward.is_some()),
+        ];
+        let set_budget = |agent: &mut ContinuousDyna| match args.steps {
+            Some(steps) => agent.set_real_steps(steps),
+            None => Ok(()),
+        };
+        let flags = (&given[..], "--steps");
+        return driver::continue_run(dir, "dyna", flags, set_budget, &args.common, checkpoint);
     }
     let env_name = args.env.unwrap_or(EnvId::Pendulum).name().to_string();
     let model = args.model.unwrap_or(DynaModel::Learned(ModelClass::Mlp));

@@ -5,9 +5,8 @@ use clap::Args;
 use rlbook::env::EnvId;
 use rlbook::mbrl::dyna::{DynaConfig, ModelKind};
 use rlbook::mbrl::paml_linear::{ModelFit, PamlLinearConfig};
-use rlbook::runlog::write_run;
 
-use crate::driver::progress_bar;
+use crate::driver::{progress_bar, run_to_end, Finished};
 use crate::train::Common;
 use crate::CliResult;
 
@@ -58,36 +57,30 @@ pub fn train_dyna_q(args: &DynaQArgs) -> CliResult {
         kappa: args.kappa.unwrap_or(d.kappa),
     };
     config.validate()?;
-    let out = args.common.out_dir();
-    let started = std::time::Instant::now();
-    let bar = progress_bar(config.episodes as u64);
-    let run = rlbook::mbrl::dyna::train(&config, &mut |log| {
-        bar.set_position(log.episode as u64 + 1);
-        bar.set_message(format!("{} steps", log.length));
-    })?;
-    bar.finish_and_clear();
-    let wall_s = started.elapsed().as_secs_f64();
-    let (episode_return, env_steps, length) = run.logs.last().map_or((f64::NAN, 0, 0), |l| {
-        (l.episode_return, l.env_steps, l.length)
-    });
-    write_run(
-        &out,
-        config.algorithm(),
-        &run.logs,
-        &run.config,
-        episode_return,
-        env_steps,
-        wall_s,
-    )?;
-    println!(
-        "{} on {}: last episode {length} steps after {} episodes ({env_steps} env steps) in \
-         {wall_s:.1} s -> {}",
-        config.algorithm(),
-        config.env,
-        run.logs.len(),
-        out.display()
-    );
-    Ok(())
+    run_to_end(&args.common, || {
+        let bar = progress_bar(config.episodes as u64);
+        let run = rlbook::mbrl::dyna::train(&config, &mut |log| {
+            bar.set_position(log.episode as u64 + 1);
+            bar.set_message(format!("{} steps", log.length));
+        })?;
+        bar.finish_and_clear();
+        let (episode_return, env_steps, length) = run.logs.last().map_or((f64::NAN, 0, 0), |l| {
+            (l.episode_return, l.env_steps, l.length)
+        });
+        Ok(Finished {
+            algorithm: config.algorithm(),
+            line: format!(
+                "{} on {}: last episode {length} steps after {} episodes ({env_steps} env steps)",
+                config.algorithm(),
+                config.env,
+                run.logs.len(),
+            ),
+            logs: run.logs,
+            config: run.config,
+            final_return: episode_return,
+            env_steps,
+        })
+    })
 }
 
 /// `rlbook train itervaml`.
@@ -117,32 +110,26 @@ pub fn train_itervaml(args: &IterVamlArgs) -> CliResult {
         blocks: args.blocks.unwrap_or(d.blocks),
         iterations: args.iters.unwrap_or(d.iterations),
     };
-    let out = args.common.out_dir();
-    let started = std::time::Instant::now();
-    let logs = run_on_chain(&config)?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let (value_error, greedy_return) = logs
-        .last()
-        .map_or((f64::NAN, f64::NAN), |l| (l.value_error, l.greedy_return));
-    let samples = config.per_pair * rlbook::env::tabular::CHAIN_STATES * 2;
-    write_run(
-        &out,
-        "itervaml",
-        &logs,
-        &config,
-        greedy_return,
-        samples,
-        wall_s,
-    )?;
-    println!(
-        "itervaml on the chain ({} blocks, {} transitions per pair): after {} iterations value \
-         error {value_error:.3}, greedy return {greedy_return:.4} in {wall_s:.2} s -> {}",
-        config.blocks,
-        config.per_pair,
-        logs.len(),
-        out.display()
-    );
-    Ok(())
+    run_to_end(&args.common, || {
+        let logs = run_on_chain(&config)?;
+        let (value_error, greedy_return) = logs
+            .last()
+            .map_or((f64::NAN, f64::NAN), |l| (l.value_error, l.greedy_return));
+        Ok(Finished {
+            algorithm: "itervaml",
+            line: format!(
+                "itervaml on the chain ({} blocks, {} transitions per pair): after {} iterations \
+                 value error {value_error:.3}, greedy return {greedy_return:.4}",
+                config.blocks,
+                config.per_pair,
+                logs.len(),
+            ),
+            env_steps: config.per_pair * rlbook::env::tabular::CHAIN_STATES * 2,
+            logs,
+            config,
+            final_return: greedy_return,
+        })
+    })
 }
 
 /// `rlbook train paml`.
@@ -169,25 +156,26 @@ pub fn train_paml(args: &PamlArgs) -> CliResult {
         blocks: args.blocks.unwrap_or(d.blocks),
         iterations: args.iters.unwrap_or(d.iterations),
     };
-    let out = args.common.out_dir();
-    let started = std::time::Instant::now();
-    let logs = run_on_chain(&config)?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let last = logs.last().map_or((f64::NAN, f64::NAN, f64::NAN), |l| {
-        (l.paml_return, l.mle_return, l.paml_loss)
-    });
-    write_run(&out, "paml", &logs, &config, last.0, 0, wall_s)?;
-    println!(
-        "paml on the chain ({} blocks): after {} iterations true return {:.4} (MLE {:.4}), \
-         PAML loss {:.2e} in {wall_s:.2} s -> {}",
-        config.blocks,
-        logs.len(),
-        last.0,
-        last.1,
-        last.2,
-        out.display()
-    );
-    Ok(())
+    run_to_end(&args.common, || {
+        let logs = run_on_chain(&config)?;
+        let (paml_return, mle_return, paml_loss) =
+            logs.last().map_or((f64::NAN, f64::NAN, f64::NAN), |l| {
+                (l.paml_return, l.mle_return, l.paml_loss)
+            });
+        Ok(Finished {
+            algorithm: "paml",
+            line: format!(
+                "paml on the chain ({} blocks): after {} iterations true return \
+                 {paml_return:.4} (MLE {mle_return:.4}), PAML loss {paml_loss:.2e}",
+                config.blocks,
+                logs.len(),
+            ),
+            logs,
+            config,
+            final_return: paml_return,
+            env_steps: 0,
+        })
+    })
 }
 
 /// `rlbook train paml-linear`.
@@ -221,33 +209,25 @@ pub fn train_paml_linear(args: &PamlLinearArgs) -> CliResult {
         ..d
     };
     let seed = args.common.seed.unwrap_or(1);
-    let out = args.common.out_dir();
-    let started = std::time::Instant::now();
-    let run = rlbook::mbrl::paml_linear::train(&config, fit, seed)?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let initial = run.true_returns.first().copied().unwrap_or(f64::NAN);
-    let final_return = run.true_returns.last().copied().unwrap_or(f64::NAN);
-    let summary = serde_json::json!({ "seed": seed, "model": fit, "closed_loop": config });
-    let samples = config.iterations * config.real_episodes * config.system.horizon;
-    write_run(
-        &out,
-        "paml-linear",
-        &run.rounds(),
-        &summary,
-        final_return,
-        samples,
-        wall_s,
-    )?;
-    println!(
-        "paml-linear ({}) on the rotating system, D = {}: true return {initial:.3} -> \
-         {final_return:.3} after {} rounds; one-step MSE {:.3} (relevant pair {:.3}) in \
-         {wall_s:.2} s -> {}",
-        fit.label(),
-        config.system.dim(),
-        config.iterations,
-        run.mse_all,
-        run.mse_relevant,
-        out.display()
-    );
-    Ok(())
+    run_to_end(&args.common, || {
+        let run = rlbook::mbrl::paml_linear::train(&config, fit, seed)?;
+        let initial = run.true_returns.first().copied().unwrap_or(f64::NAN);
+        let final_return = run.true_returns.last().copied().unwrap_or(f64::NAN);
+        Ok(Finished {
+            algorithm: "paml-linear",
+            line: format!(
+                "paml-linear ({}) on the rotating system, D = {}: true return {initial:.3} -> \
+                 {final_return:.3} after {} rounds; one-step MSE {:.3} (relevant pair {:.3})",
+                fit.label(),
+                config.system.dim(),
+                config.iterations,
+                run.mse_all,
+                run.mse_relevant,
+            ),
+            logs: run.rounds(),
+            config: serde_json::json!({ "seed": seed, "model": fit, "closed_loop": config }),
+            final_return,
+            env_steps: config.iterations * config.real_episodes * config.system.horizon,
+        })
+    })
 }

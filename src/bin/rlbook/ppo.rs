@@ -147,13 +147,12 @@ impl PpoArgs {
 pub fn train_ppo(args: &PpoArgs) -> CliResult {
     let checkpoint = &args.checkpoint;
     if let Some(dir) = &checkpoint.resume {
-        driver::refuse_config_flags(&args.config_flags(), "--steps")?;
-        let mut agent: PpoAgent = driver::resume(dir, "ppo")?;
-        if let Some(steps) = args.steps {
-            agent.ppo.set_total_steps(steps)?;
-        }
-        let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
-        return driver::drive(agent, &out, checkpoint);
+        let set_budget = |agent: &mut PpoAgent| match args.steps {
+            Some(steps) => agent.ppo.set_total_steps(steps),
+            None => Ok(()),
+        };
+        let flags = (&args.config_flags()[..], "--steps");
+        return driver::continue_run(dir, "ppo", flags, set_budget, &args.common, checkpoint);
     }
     let config = args.config();
     let resumable = env::make(&config.env)?.snapshot().map(|_| ());

@@ -152,33 +152,32 @@ fn train_pg(
     checkpoint: &CheckpointArgs,
 ) -> CliResult {
     if let Some(dir) = &checkpoint.resume {
-        driver::refuse_config_flags(
-            &[
-                ("--env", pg.env.is_some()),
-                ("--seed", common.seed.is_some()),
-                ("--episodes", pg.episodes.is_some()),
-                ("--estimator", pg.estimator.is_some()),
-                ("--optimizer", pg.optimizer.is_some()),
-                ("--lr", pg.lr.is_some()),
-                ("--gamma", pg.gamma.is_some()),
-                ("--hidden", pg.hidden.is_some()),
-                ("--value-lr", pg.value_lr.is_some()),
-                ("--value-iters", pg.value_iters.is_some()),
-                ("--gae-lambda", pg.gae_lambda.is_some()),
-                ("--max-kl", max_kl.is_some()),
-            ],
-            "--iters and --steps",
-        )?;
-        let mut agent: Reinforce = driver::resume(dir, algorithm)?;
-        if let Some(iters) = pg.iters {
-            agent.state.config.iterations = iters;
-        }
-        if pg.steps.is_some() {
-            agent.state.config.max_env_steps = pg.steps;
-        }
-        agent.state.config.validate()?;
-        let out = common.out.clone().unwrap_or_else(|| dir.clone());
-        return driver::drive(agent, &out, checkpoint);
+        let given = [
+            ("--env", pg.env.is_some()),
+            ("--seed", common.seed.is_some()),
+            ("--episodes", pg.episodes.is_some()),
+            ("--estimator", pg.estimator.is_some()),
+            ("--optimizer", pg.optimizer.is_some()),
+            ("--lr", pg.lr.is_some()),
+            ("--gamma", pg.gamma.is_some()),
+            ("--hidden", pg.hidden.is_some()),
+            ("--value-lr", pg.value_lr.is_some()),
+            ("--value-iters", pg.value_iters.is_some()),
+            ("--gae-lambda", pg.gae_lambda.is_some()),
+            ("--max-kl", max_kl.is_some()),
+        ];
+        let set_budget = |agent: &mut Reinforce| {
+            let config = &mut agent.state.config;
+            if let Some(iters) = pg.iters {
+                config.iterations = iters;
+            }
+            if pg.steps.is_some() {
+                config.max_env_steps = pg.steps;
+            }
+            config.validate()
+        };
+        let flags = (&given[..], "--iters and --steps");
+        return driver::continue_run(dir, algorithm, flags, set_budget, common, checkpoint);
     }
     let env = pg.env.unwrap_or(EnvId::CartPole).name().to_string();
     let mut defaults = match algorithm {
