@@ -18,6 +18,7 @@
 
 pub mod checker;
 pub mod classic;
+mod episode;
 mod id;
 pub mod normalize;
 pub mod robots;

@@ -151,20 +151,20 @@ pub fn cannot_snapshot(id: &str) -> Error {
 }
 
 /// [`Env::snapshot`](super::Env::snapshot) and [`Env::restore`](super::Env::restore) for an env
-/// whose `state`/`set_state` hold its physical state exactly and whose only other state is an RNG
-/// stream `rng` and a done flag `done` (the classic envs and the robots without contacts). Used
-/// inside the env's `impl Env` block.
+/// whose `state`/`set_state` hold its physical state exactly and whose only other state is its
+/// `episode` (an RNG stream and a done flag; the classic envs and the robots without contacts).
+/// Used inside the env's `impl Env` block.
 macro_rules! snapshot_via_state {
     () => {
         /// The state (as [`Env::state`] reports it), the RNG stream and the done flag.
         fn snapshot(&self) -> $crate::error::Result<$crate::env::EnvSnapshot> {
-            let rng = Some(self.rng.clone());
+            let rng = Some(self.episode.rng.clone());
             let state = self.state();
             Ok($crate::env::EnvSnapshot::base(
                 self.id(),
                 state,
                 rng,
-                self.done,
+                self.episode.done,
                 0,
             ))
         }
@@ -174,7 +174,7 @@ macro_rules! snapshot_via_state {
             snapshot.check_base(self.id())?;
             let rng = snapshot.rng_of()?;
             self.set_state(&snapshot.state)?;
-            (self.rng, self.done) = (rng, snapshot.done);
+            (self.episode.rng, self.episode.done) = (rng, snapshot.done);
             Ok(())
         }
     };

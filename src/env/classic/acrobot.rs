@@ -2,10 +2,10 @@
 
 use std::f64::consts::PI;
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
+use rand::RngExt;
 
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -32,17 +32,10 @@ const LAYOUT: &str = "[theta1, theta2, theta1_dot, theta2_dot]";
 /// Reset: four values ~ U(−0.1, 0.1) rounded to float32 (as gymnasium stores them).
 ///
 /// Stepping before the first reset (or `set_state`) or after termination is an error.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Acrobot {
     state: [f64; 4],
-    rng: Xoshiro256PlusPlus,
-    done: bool,
-}
-
-impl Default for Acrobot {
-    fn default() -> Self {
-        Self::new()
-    }
+    episode: Episode,
 }
 
 /// gymnasium's `wrap`: shifts `x` by whole turns `M − m` until `m <= x <= M`.
@@ -97,11 +90,7 @@ impl Acrobot {
 
     /// Two hanging links at rest, RNG seeded with 0; call `reset` before stepping.
     pub fn new() -> Self {
-        Acrobot {
-            state: [0.0; 4],
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
-        }
+        Self::default()
     }
 
     /// Time derivative of the augmented state `[θ₁, θ₂, θ̇₁, θ̇₂, τ]` (book dynamics), in
@@ -161,6 +150,16 @@ impl Acrobot {
     pub fn is_terminal(s: &[f64; 4]) -> bool {
         -s[0].cos() - (s[1] + s[0]).cos() > 1.0
     }
+
+    /// The reward of a step: −1, or 0 on the terminating one.
+    #[inline]
+    pub fn reward(terminated: bool) -> f64 {
+        if terminated {
+            0.0
+        } else {
+            -1.0
+        }
+    }
 }
 
 impl Env for Acrobot {
@@ -190,41 +189,24 @@ impl Env for Acrobot {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        if let Some(seed) = seed {
-            self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        }
-        for s in self.state.iter_mut() {
-            *s = self.rng.random_range(-0.1..0.1) as f32 as f64;
-        }
-        self.done = false;
+        let rng = self.episode.start(seed);
+        self.state = std::array::from_fn(|_| rng.random_range(-0.1..0.1) as f32 as f64);
         self.observe(obs);
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space(), obs, 6)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space(), obs, 6)?;
         let Action::Discrete(a) = *action else {
             unreachable!("validate() accepts only an index here")
         };
         self.state = Self::dynamics(self.state, Self::AVAIL_TORQUE[a]);
         let terminated = Self::is_terminal(&self.state);
-        self.done = terminated;
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: if terminated { 0.0 } else { -1.0 },
-            terminated,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(Self::reward(terminated), terminated))
     }
 
-    fn state(&self) -> Vec<f64> {
-        self.state.to_vec()
-    }
-
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.state = super::checked_state(state, LAYOUT)?;
-        self.done = false;
-        Ok(())
-    }
+    classic_state!();
 
     /// Writes `[cos θ₁, sin θ₁, cos θ₂, sin θ₂, θ̇₁, θ̇₂]` rounded to f32.
     ///
@@ -234,10 +216,4 @@ impl Env for Acrobot {
         let [t1, t2, v1, v2] = self.state;
         super::write_f32(obs, &[t1.cos(), t1.sin(), t2.cos(), t2.sin(), v1, v2]);
     }
-
-    fn max_episode_steps(&self) -> Option<usize> {
-        Some(Self::MAX_EPISODE_STEPS)
-    }
-
-    snapshot_via_state!();
 }

@@ -1,9 +1,10 @@
 //! CartPole-v1: balance a pole on a cart pushed left or right.
 
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -28,17 +29,10 @@ const LAYOUT: &str = "[x, x_dot, theta, theta_dot]";
 /// float32 (widened back to f64). Reset: each state entry ~ U(−0.05, 0.05).
 ///
 /// Stepping before the first reset (or `set_state`) or after termination is an error.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct CartPole {
     state: [f64; 4],
-    rng: Xoshiro256PlusPlus,
-    done: bool,
-}
-
-impl Default for CartPole {
-    fn default() -> Self {
-        Self::new()
-    }
+    episode: Episode,
 }
 
 impl CartPole {
@@ -67,11 +61,13 @@ impl CartPole {
 
     /// A cart-pole at rest at the origin, RNG seeded with 0; call `reset` before stepping.
     pub fn new() -> Self {
-        CartPole {
-            state: [0.0; 4],
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
-        }
+        Self::default()
+    }
+
+    /// A reset state: each entry ~ U(−0.05, 0.05), drawn in order from `rng`.
+    #[inline]
+    pub fn sample_reset(rng: &mut Xoshiro256PlusPlus) -> [f64; 4] {
+        std::array::from_fn(|_| rng.random_range(-0.05..0.05))
     }
 
     /// One Euler step of the dynamics from `s` under force `force` (N), in gymnasium's exact
@@ -127,42 +123,23 @@ impl Env for CartPole {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        if let Some(seed) = seed {
-            self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        }
-        for s in self.state.iter_mut() {
-            *s = self.rng.random_range(-0.05..0.05);
-        }
-        self.done = false;
+        self.state = Self::sample_reset(self.episode.start(seed));
         self.observe(obs);
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space(), obs, 4)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space(), obs, 4)?;
         let force = match action {
             Action::Discrete(1) => Self::FORCE_MAG,
             _ => -Self::FORCE_MAG,
         };
         self.state = Self::dynamics(self.state, force);
-        let terminated = Self::is_terminal(&self.state);
-        self.done = terminated;
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: 1.0,
-            terminated,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(1.0, Self::is_terminal(&self.state)))
     }
 
-    fn state(&self) -> Vec<f64> {
-        self.state.to_vec()
-    }
-
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.state = super::checked_state(state, LAYOUT)?;
-        self.done = false;
-        Ok(())
-    }
+    classic_state!();
 
     /// Writes `[x, ẋ, θ, θ̇]` rounded to f32.
     ///
@@ -171,10 +148,4 @@ impl Env for CartPole {
     fn observe(&self, obs: &mut [f64]) {
         super::write_f32(obs, &self.state);
     }
-
-    fn max_episode_steps(&self) -> Option<usize> {
-        Some(Self::MAX_EPISODE_STEPS)
-    }
-
-    snapshot_via_state!();
 }

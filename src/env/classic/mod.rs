@@ -16,6 +16,29 @@
 //! its first `reset`/`set_state` and after a terminating step, with
 //! [`crate::env::stepped_after_done`]'s error (gymnasium only warns there).
 
+/// The [`crate::env::Env`] methods every classic env writes alike, used inside its `impl Env`
+/// block: the state is the array `self.state` (its layout `LAYOUT` in errors), the rest is
+/// `self.episode`, and the registry limit is `Self::MAX_EPISODE_STEPS`.
+macro_rules! classic_state {
+    () => {
+        fn state(&self) -> Vec<f64> {
+            self.state.to_vec()
+        }
+
+        fn set_state(&mut self, state: &[f64]) -> Result<()> {
+            self.state = super::checked_state(state, LAYOUT)?;
+            self.episode.restart();
+            Ok(())
+        }
+
+        fn max_episode_steps(&self) -> Option<usize> {
+            Some(Self::MAX_EPISODE_STEPS)
+        }
+
+        $crate::env::snapshot_via_state!();
+    };
+}
+
 mod acrobot;
 mod cartpole;
 mod pendulum;

@@ -2,10 +2,11 @@
 
 use std::f64::consts::PI;
 
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// The layout of the state, as errors name it.
@@ -33,8 +34,7 @@ const LAYOUT: &str = "[theta, theta_dot]";
 #[derive(Debug, Clone)]
 pub struct Pendulum {
     state: [f64; 2],
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     action_space: Space,
 }
 
@@ -64,13 +64,23 @@ impl Pendulum {
     pub fn new() -> Self {
         Pendulum {
             state: [PI, 0.0],
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
-            action_space: Space::Box {
-                low: vec![-Self::MAX_TORQUE],
-                high: vec![Self::MAX_TORQUE],
-            },
+            episode: Episode::default(),
+            action_space: Self::torque_space(),
         }
+    }
+
+    /// `Box([−2], [2])`: the torque, clipped when stepped.
+    pub fn torque_space() -> Space {
+        Space::Box {
+            low: vec![-Self::MAX_TORQUE],
+            high: vec![Self::MAX_TORQUE],
+        }
+    }
+
+    /// A reset state: θ ~ U(−π, π), then θ̇ ~ U(−1, 1), drawn from `rng`.
+    #[inline]
+    pub fn sample_reset(rng: &mut Xoshiro256PlusPlus) -> [f64; 2] {
+        [rng.random_range(-PI..PI), rng.random_range(-1.0..1.0)]
     }
 
     /// gymnasium's `angle_normalize`: `((x + π) mod 2π) − π` with numpy's floor-mod, in [−π, π).
@@ -124,19 +134,13 @@ impl Env for Pendulum {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        if let Some(seed) = seed {
-            self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        }
-        self.state = [
-            self.rng.random_range(-PI..PI),
-            self.rng.random_range(-1.0..1.0),
-        ];
-        self.done = false;
+        self.state = Self::sample_reset(self.episode.start(seed));
         self.observe(obs);
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space, obs, 3)?;
         let Action::Continuous(v) = action else {
             unreachable!("validate() accepts only a one-entry vector here")
         };
@@ -145,22 +149,10 @@ impl Env for Pendulum {
         let (next, cost) = Self::dynamics(self.state, u);
         self.state = next;
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: -cost,
-            terminated: false,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(-cost, false))
     }
 
-    fn state(&self) -> Vec<f64> {
-        self.state.to_vec()
-    }
-
-    fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        self.state = super::checked_state(state, LAYOUT)?;
-        self.done = false;
-        Ok(())
-    }
+    classic_state!();
 
     /// Writes `[cos θ, sin θ, θ̇]` rounded to f32.
     ///
@@ -170,10 +162,4 @@ impl Env for Pendulum {
         let [th, thdot] = self.state;
         super::write_f32(obs, &[th.cos(), th.sin(), thdot]);
     }
-
-    fn max_episode_steps(&self) -> Option<usize> {
-        Some(Self::MAX_EPISODE_STEPS)
-    }
-
-    snapshot_via_state!();
 }

@@ -1,13 +1,13 @@
 //! The acrobot as a rapier multibody: two links on revolute joints, a torque at the elbow only.
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
+use rand::RngExt;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{Robot, Shape2d, View};
 use crate::env::classic::Acrobot;
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// Acrobot-v1's task on rapier, with Acrobot-v1's parameters: two links of 1 kg and 1 m, centres
@@ -28,8 +28,7 @@ use crate::error::Result;
 /// the joint velocities are not clipped (Acrobot-v1 clips them at 4π and 9π).
 pub struct RapierAcrobot {
     sim: Sim,
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
 }
 
 impl RapierAcrobot {
@@ -69,8 +68,7 @@ impl RapierAcrobot {
         );
         RapierAcrobot {
             sim,
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
+            episode: Episode::default(),
         }
     }
 
@@ -103,33 +101,26 @@ impl Env for RapierAcrobot {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
-        let mut s = [0.0; 4];
-        for x in s.iter_mut() {
-            *x = self.rng.random_range(-0.1..0.1);
-        }
+        let rng = self.episode.start(seed);
+        let s: [f64; 4] = std::array::from_fn(|_| rng.random_range(-0.1..0.1));
         self.sim.set_qv(&s[..2], &s[2..]);
-        self.done = false;
         self.observe(obs);
     }
 
     // ANCHOR: acrobot_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space(), obs, 6)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space(), obs, 6)?;
         let Action::Discrete(a) = action else {
             unreachable!("validate() accepts only an index here")
         };
         self.sim.joint_torque(2, Acrobot::AVAIL_TORQUE[*a]);
         self.sim.step();
-        let [t1, t2, ..] = self.state_array();
-        let terminated = -t1.cos() - (t1 + t2).cos() > 1.0;
-        self.done = terminated;
+        let terminated = Acrobot::is_terminal(&self.state_array());
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: if terminated { 0.0 } else { -1.0 },
-            terminated,
-            truncated: false,
-        })
+        Ok(self
+            .episode
+            .outcome(Acrobot::reward(terminated), terminated))
     }
     // ANCHOR_END: acrobot_step
 
@@ -140,7 +131,7 @@ impl Env for RapierAcrobot {
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 4] = super::checked_state(state, "[theta1, theta2, dtheta1, dtheta2]")?;
         self.sim.set_qv(&s[..2], &s[2..]);
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 

@@ -1,13 +1,12 @@
 //! The cart-pole as a rapier multibody: a cart on a prismatic joint, a pole on a revolute joint.
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::CartPole;
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// CartPole-v1's task on a rapier multibody: a cart (1 kg) slides on a frictionless prismatic
@@ -35,8 +34,7 @@ use crate::error::Result;
 /// rapier's persistent user forces after every step).
 pub struct RapierCartPole {
     sim: Sim,
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     continuous: bool,
 }
 
@@ -75,8 +73,7 @@ impl RapierCartPole {
         );
         RapierCartPole {
             sim,
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
+            episode: Episode::default(),
             continuous,
         }
     }
@@ -132,20 +129,15 @@ impl Env for RapierCartPole {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
-        let mut s = [0.0; 4];
-        for x in s.iter_mut() {
-            *x = self.rng.random_range(-0.05..0.05);
-        }
+        let s = CartPole::sample_reset(self.episode.start(seed));
         self.set_state_array(s);
-        self.done = false;
         self.observe(obs);
     }
 
     // ANCHOR: cartpole_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
         let space = self.action_space();
-        begin_step(self.id(), self.done, action, &space, obs, 4)?;
+        self.episode.check_step(self.id(), action, &space, obs, 4)?;
         let force = match action {
             Action::Discrete(1) => CartPole::FORCE_MAG,
             Action::Discrete(_) => -CartPole::FORCE_MAG,
@@ -154,14 +146,8 @@ impl Env for RapierCartPole {
         self.sim.force(1, Vector::new(force, 0.0));
         self.sim.step();
         let s = self.state_array();
-        let terminated = CartPole::is_terminal(&s);
-        self.done = terminated;
         obs.copy_from_slice(&s);
-        Ok(StepOutcome {
-            reward: 1.0,
-            terminated,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(1.0, CartPole::is_terminal(&s)))
     }
     // ANCHOR_END: cartpole_step
 
@@ -172,7 +158,7 @@ impl Env for RapierCartPole {
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s = super::checked_state(state, "[x, x_dot, theta, theta_dot]")?;
         self.set_state_array(s);
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 

@@ -1,13 +1,13 @@
 //! The hopper: a planar one-legged robot (torso, thigh, leg, foot) that hops forward on the
 //! ground.
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
+use rand::RngExt;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// gymnasium's Hopper-v5 on rapier, in the x–z plane (rapier's y is up).
@@ -38,8 +38,7 @@ use crate::error::{Error, Result};
 /// not transfer to the other exactly.
 pub struct RapierHopper {
     sim: Sim,
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     action_space: Space,
 }
 
@@ -79,8 +78,7 @@ impl RapierHopper {
     pub fn new() -> Self {
         RapierHopper {
             sim: Self::build(),
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
+            episode: Episode::default(),
             action_space: Space::symmetric(vec![1.0; 3]),
         }
     }
@@ -195,20 +193,20 @@ impl Env for RapierHopper {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
+        let rng = self.episode.start(seed);
         let mut s = [0.0; 12];
         s[1] = Self::INIT_Z;
         for x in s.iter_mut() {
-            *x += self.rng.random_range(-5e-3..5e-3);
+            *x += rng.random_range(-5e-3..5e-3);
         }
         self.set_qv(&s);
-        self.done = false;
         self.observe(obs);
     }
 
     // ANCHOR: hopper_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space, obs, 11)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space, obs, 11)?;
         let a = continuous_action(action, &self.action_space);
         let x0 = self.sim.pose(1).translation.x;
         for (j, torque) in a[..3].iter().enumerate() {
@@ -217,14 +215,9 @@ impl Env for RapierHopper {
         self.sim.step();
         let s = self.qv();
         let control = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
-        let terminated = !Self::is_healthy(&s);
-        self.done = terminated;
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: (s[0] - x0) / Self::DT + Self::HEALTHY_REWARD - Self::CONTROL_WEIGHT * control,
-            terminated,
-            truncated: false,
-        })
+        let reward = (s[0] - x0) / Self::DT + Self::HEALTHY_REWARD - Self::CONTROL_WEIGHT * control;
+        Ok(self.episode.outcome(reward, !Self::is_healthy(&s)))
     }
     // ANCHOR_END: hopper_step
 
@@ -238,7 +231,7 @@ impl Env for RapierHopper {
             "[x, z, angle, hip, knee, ankle, and their 6 velocities]",
         )?;
         self.set_qv(&s);
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 

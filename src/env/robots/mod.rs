@@ -40,8 +40,6 @@ pub use hopper::RapierHopper;
 pub use pendulum::RapierPendulum;
 pub use reacher::RapierReacher;
 
-use rand_xoshiro::Xoshiro256PlusPlus;
-
 use crate::env::{Action, Env, EnvId, Space};
 use crate::error::{Error, Result};
 
@@ -143,13 +141,6 @@ fn continuous_action(action: &Action, space: &Space) -> [f64; 4] {
         }
     }
     out
-}
-
-/// Reseeds a robot's RNG stream when `reset` is given a seed (and keeps the stream otherwise).
-fn reseed(rng: &mut Xoshiro256PlusPlus, seed: Option<u64>) {
-    if let Some(seed) = seed {
-        *rng = rand::SeedableRng::seed_from_u64(seed);
-    }
 }
 
 use crate::env::checked_state;

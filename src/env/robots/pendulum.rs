@@ -1,15 +1,12 @@
 //! Pendulum swing-up as a rapier multibody: a rod on a revolute joint, a torque at the pivot.
 
-use std::f64::consts::PI;
-
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::Pendulum;
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// Pendulum-v1's task on rapier: a uniform rod (1 kg, 1 m, inertia m l²/12 about its centre)
@@ -31,8 +28,7 @@ use crate::error::Result;
 /// Step 0.05 s in [`RapierPendulum::SUBSTEPS`] substeps.
 pub struct RapierPendulum {
     sim: Sim,
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     action_space: Space,
 }
 
@@ -57,12 +53,8 @@ impl RapierPendulum {
         );
         RapierPendulum {
             sim,
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
-            action_space: Space::Box {
-                low: vec![-Pendulum::MAX_TORQUE],
-                high: vec![Pendulum::MAX_TORQUE],
-            },
+            episode: Episode::default(),
+            action_space: Pendulum::torque_space(),
         }
     }
 
@@ -104,19 +96,15 @@ impl Env for RapierPendulum {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
-        let s = [
-            self.rng.random_range(-PI..PI),
-            self.rng.random_range(-1.0..1.0),
-        ];
+        let s = Pendulum::sample_reset(self.episode.start(seed));
         self.sim.set_qv(&s[..1], &s[1..]);
-        self.done = false;
         self.observe(obs);
     }
 
     // ANCHOR: pendulum_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space, obs, 3)?;
         let u = continuous_action(action, &self.action_space)[0];
         let [th, thdot] = self.state_array();
         let n = Pendulum::angle_normalize(th);
@@ -124,11 +112,7 @@ impl Env for RapierPendulum {
         self.sim.joint_torque(1, u);
         self.sim.step();
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: -cost,
-            terminated: false,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(-cost, false))
     }
     // ANCHOR_END: pendulum_step
 
@@ -139,7 +123,7 @@ impl Env for RapierPendulum {
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 2] = super::checked_state(state, "[theta, theta_dot]")?;
         self.sim.set_qv(&s[..1], &s[1..]);
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 

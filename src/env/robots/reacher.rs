@@ -2,13 +2,13 @@
 
 use std::f64::consts::PI;
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
+use rand::RngExt;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// MuJoCo's Reacher task on rapier: a two-link arm lying on a table (no gravity), shoulder at
@@ -32,8 +32,7 @@ use crate::error::Result;
 pub struct RapierReacher {
     sim: Sim,
     target: [f64; 2],
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     action_space: Space,
 }
 
@@ -82,8 +81,7 @@ impl RapierReacher {
         RapierReacher {
             sim,
             target: [0.1, 0.1],
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
+            episode: Episode::default(),
             action_space: Space::Box {
                 low: vec![-1.0, -1.0],
                 high: vec![1.0, 1.0],
@@ -136,39 +134,33 @@ impl Env for RapierReacher {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
-        let q = [
-            self.rng.random_range(-0.1..0.1),
-            self.rng.random_range(-0.1..0.1),
-        ];
+        let rng = self.episode.start(seed);
+        let q = [rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1)];
         let v = [
-            self.rng.random_range(-0.005..0.005),
-            self.rng.random_range(-0.005..0.005),
+            rng.random_range(-0.005..0.005),
+            rng.random_range(-0.005..0.005),
         ];
         // Uniform in the disc: radius ∝ √u (rather than gymnasium's rejection sampling, whose
         // number of draws varies).
-        let r = 0.2 * self.rng.random::<f64>().sqrt();
-        let phi = self.rng.random_range(-PI..PI);
+        let r = 0.2 * rng.random::<f64>().sqrt();
+        let phi = rng.random_range(-PI..PI);
         self.target = [r * phi.cos(), r * phi.sin()];
         self.sim.set_qv(&q, &v);
-        self.done = false;
         self.observe(obs);
     }
 
     // ANCHOR: reacher_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space, obs, 10)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space, obs, 10)?;
         let a = continuous_action(action, &self.action_space);
         self.sim.joint_torque(1, Self::TORQUE_SCALE * a[0]);
         self.sim.joint_torque(2, Self::TORQUE_SCALE * a[1]);
         self.sim.step();
         let control = a[0] * a[0] + a[1] * a[1];
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: -self.distance() - Self::CONTROL_WEIGHT * control,
-            terminated: false,
-            truncated: false,
-        })
+        let reward = -self.distance() - Self::CONTROL_WEIGHT * control;
+        Ok(self.episode.outcome(reward, false))
     }
     // ANCHOR_END: reacher_step
 
@@ -181,7 +173,7 @@ impl Env for RapierReacher {
         let s: [f64; 6] = super::checked_state(state, "[q1, q2, dq1, dq2, target_x, target_y]")?;
         self.sim.set_qv(&s[..2], &s[2..4]);
         self.target = [s[4], s[5]];
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 

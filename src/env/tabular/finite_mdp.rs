@@ -5,7 +5,8 @@ use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::env::{begin_step, Action, Env, EnvSnapshot, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{Action, Env, EnvSnapshot, Space, StepOutcome};
 use crate::error::{Error, Result};
 
 /// Tolerance for "sums to 1" checks on probability rows.
@@ -113,9 +114,8 @@ pub struct FiniteMdp {
     /// `r[(s, a)] = R(s, a)`.
     r: DMatrix<f64>,
     terminal: Vec<bool>,
-    rng: Xoshiro256PlusPlus,
     state: usize,
-    done: bool,
+    episode: Episode,
 }
 
 impl FiniteMdp {
@@ -234,9 +234,8 @@ impl FiniteMdp {
             p,
             r,
             terminal: is_terminal,
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
             state: 0,
-            done: true,
+            episode: Episode::default(),
         })
     }
 
@@ -443,32 +442,24 @@ impl Env for FiniteMdp {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        if let Some(seed) = seed {
-            self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        }
-        self.state = sample(&mut self.rng, self.initial.iter().copied());
-        self.done = false;
+        let rng = self.episode.start(seed);
+        self.state = sample(rng, self.initial.iter().copied());
         self.observe(obs);
     }
 
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(&self.name, self.done, action, &self.action_space(), obs, 1)?;
+        self.episode
+            .check_step(&self.name, action, &self.action_space(), obs, 1)?;
         let a = match action {
             Action::Discrete(a) => *a,
             Action::Continuous(_) => unreachable!("validated as discrete"),
         };
         let s = self.state;
-        let s2 = sample(&mut self.rng, self.p[a].row(s).iter().copied());
+        let s2 = sample(&mut self.episode.rng, self.p[a].row(s).iter().copied());
         let reward = self.r[(s, a)];
         self.state = s2;
-        let terminated = self.terminal[s2];
-        self.done = terminated;
         self.observe(obs);
-        Ok(StepOutcome {
-            reward,
-            terminated,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(reward, self.terminal[s2]))
     }
 
     fn state(&self) -> Vec<f64> {
@@ -477,7 +468,7 @@ impl Env for FiniteMdp {
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         self.state = super::state_index(state, self.n_states, |_| true, "an integer")?;
-        self.done = false;
+        self.episode.restart();
         Ok(())
     }
 
@@ -486,14 +477,21 @@ impl Env for FiniteMdp {
     }
 
     fn snapshot(&self) -> Result<EnvSnapshot> {
-        let (state, rng) = (vec![self.state as f64], Some(self.rng.clone()));
-        Ok(EnvSnapshot::base(&self.name, state, rng, self.done, 0))
+        let (state, rng) = (vec![self.state as f64], Some(self.episode.rng.clone()));
+        Ok(EnvSnapshot::base(
+            &self.name,
+            state,
+            rng,
+            self.episode.done,
+            0,
+        ))
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<()> {
         snapshot.check_base(&self.name)?;
         let state = super::state_index(&snapshot.state, self.n_states, |_| true, "an integer")?;
-        (self.state, self.rng, self.done) = (state, snapshot.rng_of()?, snapshot.done);
+        let rng = snapshot.rng_of()?;
+        (self.state, self.episode.rng, self.episode.done) = (state, rng, snapshot.done);
         Ok(())
     }
 }
