@@ -1,28 +1,13 @@
 //! The `rlbook` binary as a user runs it.
 
+mod common;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn rlbook(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlbook"))
-        .args(args)
-        .output()
-        .expect("the rlbook binary runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rlbook-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use common::{
+    assert_pause_and_resume_is_bitwise, assert_refused, metrics_without_wall, read_json, rlbook,
+    stderr, stdout, TempDir,
+};
 
 #[test]
 fn help_and_envs() {
@@ -40,7 +25,7 @@ fn help_and_envs() {
 
 #[test]
 fn train_reinforce_writes_metrics_and_summary() {
-    let out = temp_dir("train");
+    let out = TempDir::new("cli-train");
     let o = rlbook(&[
         "train",
         "reinforce",
@@ -51,7 +36,7 @@ fn train_reinforce_writes_metrics_and_summary() {
         "--seed",
         "3",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
@@ -61,15 +46,14 @@ fn train_reinforce_writes_metrics_and_summary() {
         "iteration,env_steps,mean_return,mean_length,grad_norm,entropy,loss,value_mse,kl,surrogate_gain,backtracks,cg_residual,cg_iterations,accepted,wall_s"
     );
     assert_eq!(lines.len(), 5, "one row per iteration");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     for key in ["final_return", "env_steps", "wall_s", "seed", "config"] {
         assert!(summary.get(key).is_some(), "summary.json has {key}");
     }
     assert_eq!(summary["seed"], 3);
     assert_eq!(summary["config"]["iterations"], 4);
     // The same seed reproduces the same metrics (wall time aside).
-    let again = temp_dir("train-again");
+    let again = TempDir::new("cli-train-again");
     let o = rlbook(&[
         "train",
         "reinforce",
@@ -78,26 +62,19 @@ fn train_reinforce_writes_metrics_and_summary() {
         "--seed",
         "3",
         "--out",
-        again.to_str().unwrap(),
+        again.arg(),
     ]);
     assert!(o.status.success());
-    let strip = |s: &str| -> Vec<String> {
-        s.lines()
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-            .collect()
-    };
     assert_eq!(
-        strip(&csv),
-        strip(&std::fs::read_to_string(again.join("metrics.csv")).unwrap())
+        metrics_without_wall(out.path()),
+        metrics_without_wall(again.path())
     );
-    let _ = std::fs::remove_dir_all(out);
-    let _ = std::fs::remove_dir_all(again);
 }
 
 #[test]
 fn train_dyna_q_writes_one_row_per_episode_and_reproduces() {
     let run = |name: &str| {
-        let out = temp_dir(name);
+        let out = TempDir::new(&format!("cli-{name}"));
         let o = rlbook(&[
             "train",
             "dyna-q",
@@ -110,7 +87,7 @@ fn train_dyna_q_writes_one_row_per_episode_and_reproduces() {
             "--seed",
             "3",
             "--out",
-            out.to_str().unwrap(),
+            out.arg(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(stdout(&o).contains("dyna-q on dyna-maze"), "{}", stdout(&o));
@@ -125,34 +102,22 @@ fn train_dyna_q_writes_one_row_per_episode_and_reproduces() {
         csv,
         std::fs::read_to_string(again.join("metrics.csv")).unwrap()
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["algorithm"], "dyna-q");
     assert_eq!(summary["seed"], 3);
     assert_eq!(summary["config"]["planning_steps"], 5);
     assert_eq!(summary["iterations"], 12);
-    let _ = std::fs::remove_dir_all(out);
-    let _ = std::fs::remove_dir_all(again);
 }
 
 #[test]
 fn train_with_a_step_budget_stops_when_it_is_used() {
-    let out = temp_dir("steps");
-    let o = rlbook(&[
-        "train",
-        "reinforce",
-        "--steps",
-        "3000",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = TempDir::new("cli-steps");
+    let o = rlbook(&["train", "reinforce", "--steps", "3000", "--out", out.arg()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     let steps = summary["env_steps"].as_u64().unwrap();
     // It stops after the batch that crosses the budget (a batch is 20 episodes of ≤ 500 steps).
     assert!((3000..3000 + 20 * 500).contains(&steps), "{steps}");
-    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]
@@ -231,7 +196,8 @@ fn figures_can_be_listed_and_unknown_names_rejected() {
     let o = rlbook(&["figures", "--list"]);
     assert!(o.status.success());
     assert!(stdout(&o).contains("reinforce_cartpole"));
-    let out = temp_dir("fig");
+    let dir = TempDir::new("cli-fig");
+    let out = dir.join("figures");
     let o = rlbook(&["figures", "nope", "--out", out.to_str().unwrap()]);
     assert!(!o.status.success());
     assert!(stderr(&o).starts_with("error: figure = nope: must be one of"));
@@ -357,20 +323,13 @@ fn bad_arguments_give_one_clear_line() {
 
 #[test]
 fn eval_reports_mean_and_std_and_renders_a_gif() {
-    let run = temp_dir("eval");
-    let o = rlbook(&[
-        "train",
-        "reinforce",
-        "--iters",
-        "3",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
+    let run = TempDir::new("cli-eval");
+    let o = rlbook(&["train", "reinforce", "--iters", "3", "--out", run.arg()]);
     assert!(o.status.success());
     let gif = run.join("episode.gif");
     let o = rlbook(&[
         "eval",
-        run.to_str().unwrap(),
+        run.arg(),
         "--episodes",
         "5",
         "--seed",
@@ -390,7 +349,7 @@ fn eval_reports_mean_and_std_and_renders_a_gif() {
     let det = |seed: &str| {
         stdout(&rlbook(&[
             "eval",
-            run.to_str().unwrap(),
+            run.arg(),
             "--episodes",
             "3",
             "--deterministic",
@@ -399,12 +358,11 @@ fn eval_reports_mean_and_std_and_renders_a_gif() {
         ]))
     };
     assert_eq!(det("4"), det("4"));
-    let _ = std::fs::remove_dir_all(run);
 }
 
 #[test]
 fn plot_overlays_seeds_as_a_band() {
-    let base = temp_dir("plot");
+    let base = TempDir::new("cli-plot");
     let dirs: Vec<PathBuf> = (1..=2).map(|s| base.join(format!("seed{s}"))).collect();
     for (s, d) in dirs.iter().enumerate() {
         let seed = (s + 1).to_string();
@@ -452,12 +410,11 @@ fn plot_overlays_seeds_as_a_band() {
         "curves that share a label are told apart"
     );
     assert!(text.contains("<polygon"));
-    let _ = std::fs::remove_dir_all(base);
 }
 
 #[test]
 fn train_ppo_writes_its_diagnostics() {
-    let out = temp_dir("ppo");
+    let out = TempDir::new("cli-ppo");
     let o = rlbook(&[
         "train",
         "ppo",
@@ -466,7 +423,7 @@ fn train_ppo_writes_its_diagnostics() {
         "--seed",
         "2",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
@@ -485,13 +442,12 @@ fn train_ppo_writes_its_diagnostics() {
         1 + 3,
         "1536 steps = 3 updates of 4 × 128"
     );
-    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]
 fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces() {
     let run = |name: &str| {
-        let out = temp_dir(name);
+        let out = TempDir::new(&format!("cli-{name}"));
         let o = rlbook(&[
             "train",
             "dyna",
@@ -506,7 +462,7 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
             "--seed",
             "4",
             "--out",
-            out.to_str().unwrap(),
+            out.arg(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(
@@ -518,13 +474,7 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
     };
     let (out, again) = (run("cdyna"), run("cdyna-again"));
     // Everything but the wall time reproduces.
-    let rows = |dir: &PathBuf| -> Vec<String> {
-        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-        csv.lines()
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-            .collect()
-    };
-    let lines = rows(&out);
+    let lines = metrics_without_wall(out.path());
     assert_eq!(
         lines[0],
         "iteration,env_steps,mean_return,heldout_mse,imagined_return,imagined_steps"
@@ -532,13 +482,10 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
     // 1200 real steps in iterations of 2 episodes of 200 steps: 3 rows.
     assert_eq!(lines.len(), 4, "one row per iteration");
     assert!(lines[3].starts_with("2,1200,"), "{}", lines[3]);
-    assert_eq!(lines, rows(&again));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(lines, metrics_without_wall(again.path()));
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["algorithm"], "dyna");
     assert_eq!(summary["config"]["planner_updates"], 2);
-    let _ = std::fs::remove_dir_all(out);
-    let _ = std::fs::remove_dir_all(again);
 
     // Flags of other algorithms are refused by name.
     let o = rlbook(&["train", "dyna", "--kappa", "0.1"]);
@@ -558,7 +505,7 @@ fn train_dyna_with_a_learned_model_writes_one_row_per_iteration_and_reproduces()
 
 #[test]
 fn train_paml_linear() {
-    let out = temp_dir("paml-linear");
+    let out = TempDir::new("cli-paml-linear");
     let o = rlbook(&[
         "train",
         "paml-linear",
@@ -569,7 +516,7 @@ fn train_paml_linear() {
         "--seed",
         "3",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("paml-linear (MLE)"), "{}", stdout(&o));
@@ -580,12 +527,10 @@ fn train_paml_linear() {
         1 + 3,
         "the initial return and one row per round"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["algorithm"], "paml-linear");
     assert_eq!(summary["config"]["model"], "mle");
     assert_eq!(summary["config"]["closed_loop"]["iterations"], 2);
-    let _ = std::fs::remove_dir_all(&out);
 
     // One-line refusals naming the flag or the value.
     for (args, names) in [
@@ -604,23 +549,6 @@ fn train_paml_linear() {
             "{err}"
         );
     }
-}
-
-/// Asserts a refusal: non-zero exit, exactly one line on stderr naming `needle`, no panic.
-fn assert_refused(args: &[&str], needle: &str) {
-    let o = rlbook(args);
-    let err = stderr(&o);
-    assert!(!o.status.success(), "{args:?} should fail");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    assert_eq!(
-        err.trim_end().lines().count(),
-        1,
-        "{args:?}: one line, got {err:?}"
-    );
-    assert!(
-        err.contains(needle),
-        "{args:?}: {err:?} should mention {needle:?}"
-    );
 }
 
 #[test]
@@ -689,7 +617,7 @@ fn categorical_flags_list_their_choices() {
         });
         assert!(listed, "{id} in {text}");
     }
-    let out = std::env::temp_dir().join(format!("rlbook-cli-env-id-{}", std::process::id()));
+    let out = TempDir::new("cli-env-id");
     for env in ["RapierPendulum-v0", "Robot-Pendulum"] {
         let o = rlbook(&[
             "train",
@@ -701,7 +629,7 @@ fn categorical_flags_list_their_choices() {
             "--episodes",
             "1",
             "--out",
-            out.to_str().unwrap(),
+            out.arg(),
         ]);
         assert!(o.status.success(), "{env}: {}", stderr(&o));
         assert!(
@@ -710,7 +638,6 @@ fn categorical_flags_list_their_choices() {
             stdout(&o)
         );
     }
-    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]
@@ -768,80 +695,13 @@ fn resume_refuses_configuration_flags_and_other_algorithms() {
     ] {
         assert_refused(args, needle);
     }
-    let out = temp_dir("resume-other");
-    let o = rlbook(&[
-        "train",
-        "npg",
-        "--iters",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = TempDir::new("cli-resume-other");
+    let o = rlbook(&["train", "npg", "--iters", "1", "--out", out.arg()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_refused(
-        &["train", "trpo", "--resume", out.to_str().unwrap()],
+        &["train", "trpo", "--resume", out.arg()],
         "algorithm = trpo: the run to resume is a npg run",
     );
-    let _ = std::fs::remove_dir_all(out);
-}
-
-/// metrics.csv without its last column (wall_s).
-fn metrics_without_wall_time(dir: &std::path::Path) -> Vec<String> {
-    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let header = csv.lines().next().unwrap();
-    assert!(header.ends_with(",wall_s"), "{header}");
-    csv.lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-        .collect()
-}
-
-/// The checkpoint's saved policy, as JSON.
-fn saved_policy(dir: &std::path::Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
-    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    // PPO's checkpoint holds its state beside its envs' snapshots; Dyna's policy is its
-    // planner's.
-    let state = &json["state"];
-    let state = state.get("state").unwrap_or(state);
-    let state = state.get("planner").unwrap_or(state);
-    state
-        .get("policy")
-        .cloned()
-        .unwrap_or_else(|| panic!("checkpoint.json has a policy: {text:.300}"))
-}
-
-/// A run paused with `--stop-at` and resumed equals the same run made in one go: metrics.csv
-/// (all columns but wall_s) and the final policy, bitwise.
-fn assert_pause_and_resume_is_bitwise(algorithm: &str, args: &[&str], stop_at: &str) {
-    let whole = temp_dir(&format!("{algorithm}-whole"));
-    let paused = temp_dir(&format!("{algorithm}-paused"));
-    let train = |extra: &[&str]| {
-        let o = rlbook(&[&["train", algorithm][..], args, extra].concat());
-        assert!(o.status.success(), "{algorithm} {extra:?}: {}", stderr(&o));
-        stdout(&o)
-    };
-    train(&["--out", whole.to_str().unwrap()]);
-    let text = train(&["--stop-at", stop_at, "--out", paused.to_str().unwrap()]);
-    assert!(text.contains("paused at"), "{text}");
-    let half = metrics_without_wall_time(&paused).len();
-    let full = metrics_without_wall_time(&whole).len();
-    assert!(
-        1 < half && half < full,
-        "paused after {half} of {full} rows"
-    );
-    train_resume(algorithm, &paused);
-    assert_eq!(
-        metrics_without_wall_time(&whole),
-        metrics_without_wall_time(&paused)
-    );
-    assert_eq!(saved_policy(&whole), saved_policy(&paused));
-    let _ = std::fs::remove_dir_all(whole);
-    let _ = std::fs::remove_dir_all(paused);
-}
-
-fn train_resume(algorithm: &str, dir: &std::path::Path) {
-    let o = rlbook(&["train", algorithm, "--resume", dir.to_str().unwrap()]);
-    assert!(o.status.success(), "resume {algorithm}: {}", stderr(&o));
 }
 
 #[test]
@@ -873,7 +733,7 @@ fn ppo_paused_and_resumed_equals_one_run_on_pendulum() {
 
 #[test]
 fn ppo_resume_refuses_a_budget_that_changes_the_learning_rate_schedule() {
-    let out = temp_dir("ppo-anneal");
+    let out = TempDir::new("cli-ppo-anneal");
     let o = rlbook(&[
         "train",
         "ppo",
@@ -882,44 +742,29 @@ fn ppo_resume_refuses_a_budget_that_changes_the_learning_rate_schedule() {
         "--stop-at",
         "512",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_refused(
-        &[
-            "train",
-            "ppo",
-            "--resume",
-            out.to_str().unwrap(),
-            "--steps",
-            "4096",
-        ],
+        &["train", "ppo", "--resume", out.arg(), "--steps", "4096"],
         "total_steps = 4096",
     );
     assert_refused(
-        &[
-            "train",
-            "ppo",
-            "--resume",
-            out.to_str().unwrap(),
-            "--ent-coef",
-            "0",
-        ],
+        &["train", "ppo", "--resume", out.arg(), "--ent-coef", "0"],
         "--ent-coef = given with --resume",
     );
     assert_refused(
-        &["train", "reinforce", "--resume", out.to_str().unwrap()],
+        &["train", "reinforce", "--resume", out.arg()],
         "the run to resume is a ppo run",
     );
     // The paused run's policy evaluates.
-    let o = rlbook(&["eval", out.to_str().unwrap(), "--episodes", "2"]);
+    let o = rlbook(&["eval", out.arg(), "--episodes", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]
 fn ppo_on_an_env_that_cannot_be_snapshot_saves_its_policy_for_eval() {
-    let out = temp_dir("ppo-hopper");
+    let out = TempDir::new("cli-ppo-hopper");
     let o = rlbook(&[
         "train",
         "ppo",
@@ -930,10 +775,10 @@ fn ppo_on_an_env_that_cannot_be_snapshot_saves_its_policy_for_eval() {
         "--checkpoint-every",
         "1",
         "--out",
-        out.to_str().unwrap(),
+        out.arg(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = rlbook(&["eval", out.to_str().unwrap(), "--episodes", "1"]);
+    let o = rlbook(&["eval", out.arg(), "--episodes", "1"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stdout(&o).contains("ppo on RapierHopper-v0"),
@@ -941,14 +786,13 @@ fn ppo_on_an_env_that_cannot_be_snapshot_saves_its_policy_for_eval() {
         stdout(&o)
     );
     assert_refused(
-        &["train", "ppo", "--resume", out.to_str().unwrap()],
+        &["train", "ppo", "--resume", out.arg()],
         "holds only the trained policy",
     );
     assert_refused(
         &["train", "ppo", "--env", "robot-hopper", "--stop-at", "2048"],
         "--stop-at = robot-hopper: cannot resume",
     );
-    let _ = std::fs::remove_dir_all(out);
 }
 
 #[test]

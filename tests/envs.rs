@@ -3,6 +3,9 @@
 //! vectorized env (auto-reset, per-copy seeding, parallel stepping bitwise equal to sequential),
 //! and snapshots (a restored env, alone or vectorized, continues bitwise).
 
+mod common;
+
+use common::bits;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
@@ -220,36 +223,18 @@ fn a_stack_of_wrappers_restores_bitwise() {
     );
 }
 
-/// Observations, rewards, terminated and truncated flags after one vectorized step.
-type Record = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>);
-
-/// Steps a vectorized env with random actions from a fixed stream and records everything.
-fn vec_trace(parallel: bool, name: &str) -> Vec<Record> {
+/// 600 vectorized steps of 4 copies of `name` (stepped in parallel or not) under random actions
+/// from a fixed stream, as [`vec_play`] records them.
+fn vec_trace(parallel: bool, name: &str) -> Vec<Vec<u64>> {
     let mut venv = VecEnv::new(|| make(name), 4, 10).unwrap();
     venv.set_parallel(parallel);
-    let space = venv.action_space();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-    (0..600)
-        .map(|_| {
-            let actions: Vec<Action> = (0..4).map(|_| random_action(&space, &mut rng)).collect();
-            let s = venv.step(&actions).unwrap();
-            (venv.obs().to_vec(), s.rewards, s.terminated, s.truncated)
-        })
-        .collect()
+    vec_play(&mut venv, &mut Xoshiro256PlusPlus::seed_from_u64(1), 600)
 }
 
 #[test]
 fn vec_env_parallel_is_bitwise_sequential() {
     for name in ["cartpole", "pendulum", "acrobot"] {
-        let a = vec_trace(false, name);
-        let b = vec_trace(true, name);
-        let bits = |t: &[Record]| {
-            t.iter()
-                .flat_map(|(o, r, _, _)| o.iter().chain(r).map(|x| x.to_bits()).collect::<Vec<_>>())
-                .collect::<Vec<u64>>()
-        };
-        assert_eq!(bits(&a), bits(&b), "{name}");
-        assert!(a.iter().zip(&b).all(|(x, y)| x.2 == y.2 && x.3 == y.3));
+        assert_eq!(vec_trace(false, name), vec_trace(true, name), "{name}");
     }
 }
 
@@ -289,10 +274,6 @@ fn vec_env_copies_have_their_own_seeded_streams_and_auto_reset() {
 /// One step, as bits: observation (followed by the reset observation when the episode ended),
 /// reward, terminated, truncated.
 type StepBits = (Vec<u64>, u64, bool, bool);
-
-fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
 
 /// Steps `env` with random actions from `rng`, resetting (without a seed) after every episode.
 fn play(env: &mut dyn Env, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<StepBits> {
@@ -406,7 +387,8 @@ fn a_snapshot_of_another_env_is_refused_and_changes_nothing() {
     );
 }
 
-/// Everything a vectorized step reports, as bits.
+/// Steps `venv` with random actions from `rng` and records everything each vectorized step
+/// reports, as bits: observations, rewards, terminated and truncated flags, final observations.
 fn vec_play(venv: &mut VecEnv, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<Vec<u64>> {
     let space = venv.action_space();
     (0..steps)

@@ -98,3 +98,79 @@ pub fn checkpoint_state(dir: &Path) -> serde_json::Value {
 pub fn bits<'a>(x: impl IntoIterator<Item = &'a f64>) -> Vec<u64> {
     x.into_iter().map(|v| v.to_bits()).collect()
 }
+
+/// Asserts that `rlbook ARGS` is refused: a non-zero exit and exactly one line on stderr,
+/// mentioning `needle`, without a panic.
+pub fn assert_refused(args: &[&str], needle: &str) {
+    let o = rlbook(args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} should fail");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: one line, got {err:?}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: {err:?} should mention {needle:?}"
+    );
+}
+
+/// `value` with every `wall_s` field (wall-clock seconds, the one thing two identical runs do
+/// not share) removed, at any depth.
+pub fn without_wall_times(value: &serde_json::Value) -> serde_json::Value {
+    use serde_json::Value;
+    match value {
+        Value::Object(map) => Value::Object(
+            map.iter()
+                .filter(|(k, _)| k.as_str() != "wall_s")
+                .map(|(k, v)| (k.clone(), without_wall_times(v)))
+                .collect(),
+        ),
+        Value::Array(items) => Value::Array(items.iter().map(without_wall_times).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Runs `rlbook train ALGORITHM ARGS` twice — once to the end, once paused with `--stop-at
+/// STOP_AT` and continued with `--resume` — and asserts that the two runs are one: metrics.csv
+/// but its wall-time column, and checkpoint.json's whole state but its wall times, bitwise
+/// (rlbook writes floats so that they round-trip, so equal JSON is equal bits).
+pub fn assert_pause_and_resume_is_bitwise(algorithm: &str, args: &[&str], stop_at: &str) {
+    let whole = TempDir::new(&format!("pause-{algorithm}-whole"));
+    let paused = TempDir::new(&format!("pause-{algorithm}-paused"));
+    let train = |extra: &[&str]| {
+        let o = rlbook(&[&["train", algorithm][..], args, extra].concat());
+        assert!(o.status.success(), "{algorithm} {extra:?}: {}", stderr(&o));
+        stdout(&o)
+    };
+    train(&["--out", whole.arg()]);
+    let text = train(&["--stop-at", stop_at, "--out", paused.arg()]);
+    assert!(text.contains("paused at"), "{text}");
+    let metrics = |dir: &TempDir| {
+        let rows = metrics_without_wall(dir.path());
+        let header = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let header = header.lines().next().unwrap_or_default();
+        assert!(
+            header.ends_with(",wall_s"),
+            "the last column is the wall time: {header}"
+        );
+        rows
+    };
+    let (half, full) = (metrics(&paused).len(), metrics(&whole).len());
+    assert!(
+        1 < half && half < full,
+        "paused after {half} of {full} rows"
+    );
+    let o = rlbook(&["train", algorithm, "--resume", paused.arg()]);
+    assert!(o.status.success(), "resume {algorithm}: {}", stderr(&o));
+    assert_eq!(metrics(&whole), metrics(&paused));
+    let state = |dir: &TempDir| without_wall_times(&checkpoint_state(dir.path()));
+    assert!(state(&whole).is_object(), "{algorithm} saves its state");
+    assert_eq!(
+        state(&whole),
+        state(&paused),
+        "{algorithm}: the checkpoints differ"
+    );
+}
