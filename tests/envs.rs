@@ -42,6 +42,11 @@ fn env_ids_parse_from_names_and_ids_and_build_their_env() {
         assert_eq!(env.id(), *registry);
         assert_eq!(env.env_id(), Some(id));
         assert_eq!(id.is_robot(), name.starts_with("robot-"));
+        let robot = rlbook::env::robots::robot(id);
+        assert_eq!(
+            robot.map(|r| r.id().to_string()),
+            id.is_robot().then(|| registry.to_string())
+        );
     }
     // Registry ids are exact; short names ignore case.
     assert!("cartpole-v1".parse::<EnvId>().is_err());

@@ -71,13 +71,6 @@ impl RapierAcrobot {
             episode: Episode::default(),
         }
     }
-
-    fn state_array(&self) -> [f64; 4] {
-        let (mut q, mut v) = ([0.0; 2], [0.0; 2]);
-        self.sim.q(&mut q);
-        self.sim.v(&mut v);
-        [q[0], q[1], v[0], v[1]]
-    }
 }
 
 impl Default for RapierAcrobot {
@@ -103,7 +96,7 @@ impl Env for RapierAcrobot {
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
         let rng = self.episode.start(seed);
         let s: [f64; 4] = std::array::from_fn(|_| rng.random_range(-0.1..0.1));
-        self.sim.set_qv(&s[..2], &s[2..]);
+        self.sim.set_state(&s);
         self.observe(obs);
     }
 
@@ -116,7 +109,7 @@ impl Env for RapierAcrobot {
         };
         self.sim.joint_torque(2, Acrobot::AVAIL_TORQUE[*a]);
         self.sim.step();
-        let terminated = Acrobot::is_terminal(&self.state_array());
+        let terminated = Acrobot::is_terminal(&self.sim.state());
         self.observe(obs);
         Ok(self
             .episode
@@ -125,18 +118,18 @@ impl Env for RapierAcrobot {
     // ANCHOR_END: acrobot_step
 
     fn state(&self) -> Vec<f64> {
-        self.state_array().to_vec()
+        self.sim.state::<4>().to_vec()
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 4] = super::checked_state(state, "[theta1, theta2, dtheta1, dtheta2]")?;
-        self.sim.set_qv(&s[..2], &s[2..]);
+        self.sim.set_state(&s);
         self.episode.restart();
         Ok(())
     }
 
     fn observe(&self, obs: &mut [f64]) {
-        let [t1, t2, d1, d2] = self.state_array();
+        let [t1, t2, d1, d2] = self.sim.state();
         obs.copy_from_slice(&[t1.cos(), t1.sin(), t2.cos(), t2.sin(), d1, d2]);
     }
 

@@ -128,17 +128,9 @@ impl RapierHopper {
         sim
     }
 
-    fn qv(&self) -> [f64; 12] {
-        let mut s = [0.0; 12];
-        let (q, v) = s.split_at_mut(6);
-        self.sim.q(q);
-        self.sim.v(v);
-        s
-    }
-
     fn set_qv(&mut self, s: &[f64; 12]) {
         self.sim = Self::build();
-        self.sim.set_qv(&s[..6], &s[6..]);
+        self.sim.set_state(s);
     }
 
     fn contacts_not_restored() -> Error {
@@ -213,7 +205,7 @@ impl Env for RapierHopper {
             self.sim.joint_torque(j + 2, Self::GEAR * torque);
         }
         self.sim.step();
-        let s = self.qv();
+        let s: [f64; 12] = self.sim.state();
         let control = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
         self.observe(obs);
         let reward = (s[0] - x0) / Self::DT + Self::HEALTHY_REWARD - Self::CONTROL_WEIGHT * control;
@@ -222,7 +214,7 @@ impl Env for RapierHopper {
     // ANCHOR_END: hopper_step
 
     fn state(&self) -> Vec<f64> {
-        self.qv().to_vec()
+        self.sim.state::<12>().to_vec()
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
@@ -236,7 +228,7 @@ impl Env for RapierHopper {
     }
 
     fn observe(&self, obs: &mut [f64]) {
-        let s = self.qv();
+        let s: [f64; 12] = self.sim.state();
         obs[..5].copy_from_slice(&s[1..6]);
         for (o, v) in obs[5..].iter_mut().zip(&s[6..]) {
             *o = v.clamp(-10.0, 10.0);

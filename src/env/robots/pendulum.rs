@@ -58,16 +58,9 @@ impl RapierPendulum {
         }
     }
 
-    fn state_array(&self) -> [f64; 2] {
-        let (mut q, mut v) = ([0.0; 1], [0.0; 1]);
-        self.sim.q(&mut q);
-        self.sim.v(&mut v);
-        [q[0], v[0]]
-    }
-
     /// Mechanical energy `½ I θ̇² + m g (l/2) cos θ` (J), conserved when no torque acts.
     pub fn energy(&self) -> f64 {
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         0.5 * Self::PIVOT_INERTIA * thdot * thdot
             + Pendulum::MASS * Self::GRAVITY * Pendulum::LENGTH / 2.0 * th.cos()
     }
@@ -97,7 +90,7 @@ impl Env for RapierPendulum {
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
         let s = Pendulum::sample_reset(self.episode.start(seed));
-        self.sim.set_qv(&s[..1], &s[1..]);
+        self.sim.set_state(&s);
         self.observe(obs);
     }
 
@@ -106,7 +99,7 @@ impl Env for RapierPendulum {
         self.episode
             .check_step(self.id(), action, &self.action_space, obs, 3)?;
         let u = continuous_action(action, &self.action_space)[0];
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         let n = Pendulum::angle_normalize(th);
         let cost = n * n + 0.1 * thdot * thdot + 0.001 * u * u;
         self.sim.joint_torque(1, u);
@@ -117,18 +110,18 @@ impl Env for RapierPendulum {
     // ANCHOR_END: pendulum_step
 
     fn state(&self) -> Vec<f64> {
-        self.state_array().to_vec()
+        self.sim.state::<2>().to_vec()
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 2] = super::checked_state(state, "[theta, theta_dot]")?;
-        self.sim.set_qv(&s[..1], &s[1..]);
+        self.sim.set_state(&s);
         self.episode.restart();
         Ok(())
     }
 
     fn observe(&self, obs: &mut [f64]) {
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         obs.copy_from_slice(&[th.cos(), th.sin(), thdot]);
     }
 

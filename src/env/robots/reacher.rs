@@ -99,13 +99,6 @@ impl RapierReacher {
         self.target
     }
 
-    fn qv(&self) -> [f64; 4] {
-        let (mut q, mut v) = ([0.0; 2], [0.0; 2]);
-        self.sim.q(&mut q);
-        self.sim.v(&mut v);
-        [q[0], q[1], v[0], v[1]]
-    }
-
     fn distance(&self) -> f64 {
         let tip = self.fingertip();
         (tip[0] - self.target[0]).hypot(tip[1] - self.target[1])
@@ -165,20 +158,20 @@ impl Env for RapierReacher {
     // ANCHOR_END: reacher_step
 
     fn state(&self) -> Vec<f64> {
-        let s = self.qv();
+        let s: [f64; 4] = self.sim.state();
         vec![s[0], s[1], s[2], s[3], self.target[0], self.target[1]]
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 6] = super::checked_state(state, "[q1, q2, dq1, dq2, target_x, target_y]")?;
-        self.sim.set_qv(&s[..2], &s[2..4]);
+        self.sim.set_state(&s[..4]);
         self.target = [s[4], s[5]];
         self.episode.restart();
         Ok(())
     }
 
     fn observe(&self, obs: &mut [f64]) {
-        let [q1, q2, v1, v2] = self.qv();
+        let [q1, q2, v1, v2] = self.sim.state();
         let tip = self.fingertip();
         let [tx, ty] = self.target;
         obs.copy_from_slice(&[

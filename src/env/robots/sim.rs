@@ -213,6 +213,22 @@ impl Sim {
         mb.update_rigid_bodies(bodies, true);
     }
 
+    /// The state `[q, q̇]` as one array of `N = 2 · ndofs` entries.
+    pub fn state<const N: usize>(&self) -> [f64; N] {
+        let mut s = [0.0; N];
+        let (q, v) = s.split_at_mut(N / 2);
+        self.q(q);
+        self.v(v);
+        s
+    }
+
+    /// Sets the state `[q, q̇]` from the first `2 · ndofs` entries of `s`, exactly (see
+    /// [`Sim::set_qv`]).
+    pub fn set_state(&mut self, s: &[f64]) {
+        let n = self.ndofs();
+        self.set_qv(&s[..n], &s[n..2 * n]);
+    }
+
     /// Adds a force (world frame, at the centre of mass) to link `i` for the next step only.
     pub fn force(&mut self, i: usize, f: Vector) {
         self.world.bodies[self.links[i]].add_force(f, true);
