@@ -93,6 +93,20 @@ impl VecEnv {
         &self.obs[i * self.obs_dim..(i + 1) * self.obs_dim]
     }
 
+    /// Errors unless `len`, the length of the argument `field`, is one per copy.
+    fn check_len(&self, field: &str, len: usize) -> Result<()> {
+        let n = self.envs.len();
+        if len == n {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                field,
+                len,
+                format!("must equal num_envs = {n}"),
+            ))
+        }
+    }
+
     /// A snapshot of every copy, in order (see [`Env::snapshot`]).
     pub fn snapshot(&self) -> Result<Vec<EnvSnapshot>> {
         self.envs.iter().map(|env| env.snapshot()).collect()
@@ -103,14 +117,7 @@ impl VecEnv {
     /// continues bitwise where the snapshot was taken. If a copy refuses, every copy is put back
     /// as it was and the error returned.
     pub fn restore(&mut self, snapshots: &[EnvSnapshot]) -> Result<()> {
-        let n = self.envs.len();
-        if snapshots.len() != n {
-            return Err(Error::invalid(
-                "snapshots.len()",
-                snapshots.len(),
-                format!("must equal num_envs = {n}"),
-            ));
-        }
+        self.check_len("snapshots.len()", snapshots.len())?;
         let before = self.snapshot()?;
         let restored = self
             .envs
@@ -132,14 +139,7 @@ impl VecEnv {
 
     /// Steps every copy with its action; finished copies reset within the step.
     pub fn step(&mut self, actions: &[Action]) -> Result<VecStep> {
-        let n = self.envs.len();
-        if actions.len() != n {
-            return Err(Error::invalid(
-                "actions.len()",
-                actions.len(),
-                format!("must equal num_envs = {n}"),
-            ));
-        }
+        self.check_len("actions.len()", actions.len())?;
         let d = self.obs_dim;
         let step_one = |(env, (obs, action)): (&mut Box<dyn Env>, (&mut [f64], &Action))| {
             let out = env.step_into(action, obs)?;
