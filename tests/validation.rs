@@ -302,7 +302,10 @@ fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
             v(&["train", "reinforce", "--episodes", "0"]),
             "episodes_per_batch = 0",
         ),
-        (v(&["train", "reinforce", "--env", "lunar"]), "env = lunar"),
+        (
+            v(&["train", "reinforce", "--env", "lunar"]),
+            "invalid value 'lunar' for '--env <ENV>' [possible values: cartpole,",
+        ),
         (
             v(&["train", "reinforce", "--checkpoint-every", "0"]),
             "checkpoint_every = 0",
@@ -400,7 +403,10 @@ fn cli_cases(dir: &str) -> Vec<(Vec<String>, &'static str)> {
             v(&["train", "reinforce", "--planning-steps", "5"]),
             "unexpected argument '--planning-steps'",
         ),
-        (v(&["train", "dyna-q", "--env", "maze"]), "env = maze"),
+        (
+            v(&["train", "dyna-q", "--env", "maze"]),
+            "invalid value 'maze' for '--env <ENV>'",
+        ),
     ]
 }
 
