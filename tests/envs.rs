@@ -3,6 +3,9 @@
 //! vectorized env (auto-reset, per-copy seeding, parallel stepping bitwise equal to sequential),
 //! and snapshots (a restored env, alone or vectorized, continues bitwise).
 
+mod common;
+
+use common::bits;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::env::checker::random_action;
@@ -22,6 +25,39 @@ fn every_registered_env_passes_the_checker() {
         // The registry id works as well as the short name.
         assert!(make(id).is_ok());
     }
+}
+
+#[test]
+fn env_ids_parse_from_names_and_ids_and_build_their_env() {
+    use rlbook::env::EnvId;
+    assert_eq!(EnvId::ALL.len(), ENV_NAMES.len());
+    for (id, (name, registry)) in EnvId::ALL.into_iter().zip(ENV_NAMES) {
+        assert_eq!((id.name(), id.registry_id()), (*name, *registry));
+        assert_eq!(id.to_string(), *registry);
+        assert_eq!(name.parse::<EnvId>().unwrap(), id);
+        assert_eq!(name.to_uppercase().parse::<EnvId>().unwrap(), id);
+        assert_eq!(registry.parse::<EnvId>().unwrap(), id);
+        assert_eq!(EnvId::from_registry_id(registry), Some(id));
+        let env = id.make();
+        assert_eq!(env.id(), *registry);
+        assert_eq!(env.env_id(), Some(id));
+        assert_eq!(id.is_robot(), name.starts_with("robot-"));
+        let robot = rlbook::env::robots::robot(id);
+        assert_eq!(
+            robot.map(|r| r.id().to_string()),
+            id.is_robot().then(|| registry.to_string())
+        );
+    }
+    // Registry ids are exact; short names ignore case.
+    assert!("cartpole-v1".parse::<EnvId>().is_err());
+    let err = "mountaincar".parse::<EnvId>().unwrap_err().to_string();
+    assert!(
+        err.starts_with("env = mountaincar: must be one of cartpole, pendulum, acrobot,"),
+        "{err}"
+    );
+    assert_eq!(err, make("mountaincar").err().unwrap().to_string());
+    let mdp = FiniteMdp::random(3, 2, 0.9, 1).unwrap();
+    assert_eq!(mdp.env_id(), None);
 }
 
 #[test]
@@ -192,36 +228,18 @@ fn a_stack_of_wrappers_restores_bitwise() {
     );
 }
 
-/// Observations, rewards, terminated and truncated flags after one vectorized step.
-type Record = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>);
-
-/// Steps a vectorized env with random actions from a fixed stream and records everything.
-fn vec_trace(parallel: bool, name: &str) -> Vec<Record> {
+/// 600 vectorized steps of 4 copies of `name` (stepped in parallel or not) under random actions
+/// from a fixed stream, as [`vec_play`] records them.
+fn vec_trace(parallel: bool, name: &str) -> Vec<Vec<u64>> {
     let mut venv = VecEnv::new(|| make(name), 4, 10).unwrap();
     venv.set_parallel(parallel);
-    let space = venv.action_space();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-    (0..600)
-        .map(|_| {
-            let actions: Vec<Action> = (0..4).map(|_| random_action(&space, &mut rng)).collect();
-            let s = venv.step(&actions).unwrap();
-            (venv.obs().to_vec(), s.rewards, s.terminated, s.truncated)
-        })
-        .collect()
+    vec_play(&mut venv, &mut Xoshiro256PlusPlus::seed_from_u64(1), 600)
 }
 
 #[test]
 fn vec_env_parallel_is_bitwise_sequential() {
     for name in ["cartpole", "pendulum", "acrobot"] {
-        let a = vec_trace(false, name);
-        let b = vec_trace(true, name);
-        let bits = |t: &[Record]| {
-            t.iter()
-                .flat_map(|(o, r, _, _)| o.iter().chain(r).map(|x| x.to_bits()).collect::<Vec<_>>())
-                .collect::<Vec<u64>>()
-        };
-        assert_eq!(bits(&a), bits(&b), "{name}");
-        assert!(a.iter().zip(&b).all(|(x, y)| x.2 == y.2 && x.3 == y.3));
+        assert_eq!(vec_trace(false, name), vec_trace(true, name), "{name}");
     }
 }
 
@@ -261,10 +279,6 @@ fn vec_env_copies_have_their_own_seeded_streams_and_auto_reset() {
 /// One step, as bits: observation (followed by the reset observation when the episode ended),
 /// reward, terminated, truncated.
 type StepBits = (Vec<u64>, u64, bool, bool);
-
-fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
 
 /// Steps `env` with random actions from `rng`, resetting (without a seed) after every episode.
 fn play(env: &mut dyn Env, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<StepBits> {
@@ -378,7 +392,8 @@ fn a_snapshot_of_another_env_is_refused_and_changes_nothing() {
     );
 }
 
-/// Everything a vectorized step reports, as bits.
+/// Steps `venv` with random actions from `rng` and records everything each vectorized step
+/// reports, as bits: observations, rewards, terminated and truncated flags, final observations.
 fn vec_play(venv: &mut VecEnv, rng: &mut Xoshiro256PlusPlus, steps: usize) -> Vec<Vec<u64>> {
     let space = venv.action_space();
     (0..steps)

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use clap::Args;
 use rlbook::checkpoint;
-use rlbook::env;
+use rlbook::env::{self, EnvId};
 use rlbook::error::{Error, Result};
 use rlbook::pg::ppo::{Ppo, PpoConfig, PpoRun};
 use rlbook::presets;
@@ -18,8 +18,8 @@ use crate::CliResult;
 #[derive(Args)]
 pub struct PpoArgs {
     /// Env name or id [default: cartpole].
-    #[arg(long)]
-    env: Option<String>,
+    #[arg(long, value_enum, ignore_case = true)]
+    env: Option<EnvId>,
     /// Total environment steps (over all parallel envs).
     #[arg(long)]
     steps: Option<usize>,
@@ -112,7 +112,7 @@ impl PpoArgs {
 
     /// The configuration: [`presets::ppo`] for the env with the flags given.
     fn config(&self) -> PpoConfig {
-        let env = self.env.clone().unwrap_or_else(|| "cartpole".to_string());
+        let env = self.env.unwrap_or(EnvId::CartPole).name().to_string();
         let d = presets::ppo(&env);
         PpoConfig {
             env,
@@ -147,13 +147,12 @@ impl PpoArgs {
 pub fn train_ppo(args: &PpoArgs) -> CliResult {
     let checkpoint = &args.checkpoint;
     if let Some(dir) = &checkpoint.resume {
-        driver::refuse_config_flags(&args.config_flags(), "--steps")?;
-        let mut agent: PpoAgent = driver::resume(dir, "ppo")?;
-        if let Some(steps) = args.steps {
-            agent.ppo.set_total_steps(steps)?;
-        }
-        let out = args.common.out.clone().unwrap_or_else(|| dir.clone());
-        return driver::drive(agent, &out, checkpoint);
+        let set_budget = |agent: &mut PpoAgent| match args.steps {
+            Some(steps) => agent.ppo.set_total_steps(steps),
+            None => Ok(()),
+        };
+        let flags = (&args.config_flags()[..], "--steps");
+        return driver::continue_run(dir, "ppo", flags, set_budget, &args.common, checkpoint);
     }
     let config = args.config();
     let resumable = env::make(&config.env)?.snapshot().map(|_| ());

@@ -1,15 +1,12 @@
 //! Pendulum swing-up as a rapier multibody: a rod on a revolute joint, a torque at the pivot.
 
-use std::f64::consts::PI;
-
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use rapier2d_f64::prelude::*;
 
 use super::sim::Sim;
 use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::Pendulum;
-use crate::env::{begin_step, snapshot_via_state, Action, Env, Space, StepOutcome};
+use crate::env::episode::Episode;
+use crate::env::{snapshot_via_state, Action, Env, Space, StepOutcome};
 use crate::error::Result;
 
 /// Pendulum-v1's task on rapier: a uniform rod (1 kg, 1 m, inertia m l²/12 about its centre)
@@ -31,8 +28,7 @@ use crate::error::Result;
 /// Step 0.05 s in [`RapierPendulum::SUBSTEPS`] substeps.
 pub struct RapierPendulum {
     sim: Sim,
-    rng: Xoshiro256PlusPlus,
-    done: bool,
+    episode: Episode,
     action_space: Space,
 }
 
@@ -57,25 +53,14 @@ impl RapierPendulum {
         );
         RapierPendulum {
             sim,
-            rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            done: true,
-            action_space: Space::Box {
-                low: vec![-Pendulum::MAX_TORQUE],
-                high: vec![Pendulum::MAX_TORQUE],
-            },
+            episode: Episode::default(),
+            action_space: Pendulum::torque_space(),
         }
-    }
-
-    fn state_array(&self) -> [f64; 2] {
-        let (mut q, mut v) = ([0.0; 1], [0.0; 1]);
-        self.sim.q(&mut q);
-        self.sim.v(&mut v);
-        [q[0], v[0]]
     }
 
     /// Mechanical energy `½ I θ̇² + m g (l/2) cos θ` (J), conserved when no torque acts.
     pub fn energy(&self) -> f64 {
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         0.5 * Self::PIVOT_INERTIA * thdot * thdot
             + Pendulum::MASS * Self::GRAVITY * Pendulum::LENGTH / 2.0 * th.cos()
     }
@@ -104,47 +89,39 @@ impl Env for RapierPendulum {
     }
 
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f64]) {
-        super::reseed(&mut self.rng, seed);
-        let s = [
-            self.rng.random_range(-PI..PI),
-            self.rng.random_range(-1.0..1.0),
-        ];
-        self.sim.set_qv(&s[..1], &s[1..]);
-        self.done = false;
+        let s = Pendulum::sample_reset(self.episode.start(seed));
+        self.sim.set_state(&s);
         self.observe(obs);
     }
 
     // ANCHOR: pendulum_step
     fn step_into(&mut self, action: &Action, obs: &mut [f64]) -> Result<StepOutcome> {
-        begin_step(self.id(), self.done, action, &self.action_space, obs, 3)?;
+        self.episode
+            .check_step(self.id(), action, &self.action_space, obs, 3)?;
         let u = continuous_action(action, &self.action_space)[0];
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         let n = Pendulum::angle_normalize(th);
         let cost = n * n + 0.1 * thdot * thdot + 0.001 * u * u;
         self.sim.joint_torque(1, u);
         self.sim.step();
         self.observe(obs);
-        Ok(StepOutcome {
-            reward: -cost,
-            terminated: false,
-            truncated: false,
-        })
+        Ok(self.episode.outcome(-cost, false))
     }
     // ANCHOR_END: pendulum_step
 
     fn state(&self) -> Vec<f64> {
-        self.state_array().to_vec()
+        self.sim.state::<2>().to_vec()
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let s: [f64; 2] = super::checked_state(state, "[theta, theta_dot]")?;
-        self.sim.set_qv(&s[..1], &s[1..]);
-        self.done = false;
+        self.sim.set_state(&s);
+        self.episode.restart();
         Ok(())
     }
 
     fn observe(&self, obs: &mut [f64]) {
-        let [th, thdot] = self.state_array();
+        let [th, thdot] = self.sim.state();
         obs.copy_from_slice(&[th.cos(), th.sin(), thdot]);
     }
 
