@@ -138,8 +138,17 @@ pub fn without_wall_times(value: &serde_json::Value) -> serde_json::Value {
 /// but its wall-time column, and checkpoint.json's whole state but its wall times, bitwise
 /// (rlbook writes floats so that they round-trip, so equal JSON is equal bits).
 pub fn assert_pause_and_resume_is_bitwise(algorithm: &str, args: &[&str], stop_at: &str) {
-    let whole = TempDir::new(&format!("pause-{algorithm}-whole"));
-    let paused = TempDir::new(&format!("pause-{algorithm}-paused"));
+    // Named by the whole command line: two tests of one algorithm (PPO on two envs) run in
+    // parallel and must not share a folder.
+    let tag: String = std::iter::once(algorithm)
+        .chain(args.iter().copied())
+        .collect::<Vec<_>>()
+        .join("-")
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
+        .collect();
+    let whole = TempDir::new(&format!("pause-{tag}-whole"));
+    let paused = TempDir::new(&format!("pause-{tag}-paused"));
     let train = |extra: &[&str]| {
         let o = rlbook(&[&["train", algorithm][..], args, extra].concat());
         assert!(o.status.success(), "{algorithm} {extra:?}: {}", stderr(&o));
