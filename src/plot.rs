@@ -4,11 +4,15 @@
 //! ([`Figure::save`]) and shown inline by a notebook: evcxr calls [`Figure::evcxr_display`] on a
 //! cell's final value, so ending a cell with a figure draws it.
 
+use std::ops::Range;
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::stats::{mean, std_population};
 
 /// One labelled series measured over several runs (seeds) at shared x positions.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -77,28 +81,21 @@ impl Curve {
         Curve::new(label, grid, ys)
     }
 
-    /// Mean over runs at each x.
-    pub fn mean(&self) -> Vec<f64> {
-        let n = self.runs.len() as f64;
-        (0..self.x.len())
-            .map(|j| self.runs.iter().map(|r| r[j]).sum::<f64>() / n)
-            .collect()
+    /// The runs' values at the `j`-th x position, in run order.
+    fn column(&self, j: usize) -> Vec<f64> {
+        self.runs.iter().map(|r| r[j]).collect()
     }
 
-    /// Standard deviation over runs at each x (population form; 0 for a single run).
+    /// Mean over runs at each x, `Σᵣ yᵣ / n`.
+    pub fn mean(&self) -> Vec<f64> {
+        (0..self.x.len()).map(|j| mean(&self.column(j))).collect()
+    }
+
+    /// Standard deviation over runs at each x, population form `√(Σᵣ (yᵣ − ȳ)² / n)` (0 for a
+    /// single run).
     pub fn std(&self) -> Vec<f64> {
-        let mean = self.mean();
-        let n = self.runs.len() as f64;
         (0..self.x.len())
-            .map(|j| {
-                (self
-                    .runs
-                    .iter()
-                    .map(|r| (r[j] - mean[j]).powi(2))
-                    .sum::<f64>()
-                    / n)
-                    .sqrt()
-            })
+            .map(|j| std_population(&self.column(j)))
             .collect()
     }
 }
@@ -144,6 +141,54 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
     }
 }
 
+/// A chart with both axes in `f64`.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws on a white SVG canvas of `size` pixels and returns the figure.
+fn svg_figure(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<()>,
+) -> Result<Figure> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        draw(&root)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(Figure { svg })
+}
+
+/// The one-panel chart of the line figures: title, labelled axes over `x` × `y`, no grid.
+fn single_panel<'a, DB: DrawingBackend + 'a>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    x: Range<f64>,
+    y: Range<f64>,
+) -> Result<Chart<'a, DB>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
+}
+
+/// The legend marker of a line series: a short stroke in its colour.
+fn line_marker(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+}
+
 /// Learning curves: for each [`Curve`], the mean over runs as a line and mean ± one standard
 /// deviation as a shaded band.
 pub fn learning_curves(
@@ -168,24 +213,14 @@ pub fn learning_curves(
     let (y_min, y_max) = min_max(ys.filter(finite));
     let pad = ((y_max - y_min) * 0.05).max(1e-9);
 
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x_min..x_max.max(x_min + 1e-9), (y_min - pad)..(y_max + pad))
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_err)?;
+    svg_figure((720, 440), |root| {
+        let mut chart = single_panel(
+            root,
+            title,
+            (x_label, y_label),
+            x_min..x_max.max(x_min + 1e-9),
+            (y_min - pad)..(y_max + pad),
+        )?;
         for (k, (curve, (mean, std))) in curves.iter().zip(&stats).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
             if curve.runs.len() > 1 {
@@ -214,23 +249,15 @@ pub fn learning_curves(
                 ))
                 .map_err(plot_err)?
                 .label(format!("{} (n={})", curve.label, curve.runs.len()))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                });
+                .legend(line_marker(color));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(Figure { svg })
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
+    })
 }
 
 /// The legend every figure draws: a light box with a thin border at `position`.
 fn draw_legend<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut Chart<'a, DB>,
     position: SeriesLabelPosition,
 ) -> Result<()> {
     chart
@@ -293,24 +320,14 @@ pub fn histograms(
         })
         .collect();
     let top = counts.iter().flatten().cloned().fold(0.0, f64::max) * 1.05;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(lo..hi.max(lo + 1e-9), 0.0..top.max(1e-9))
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc("density")
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_err)?;
+    svg_figure((720, 440), |root| {
+        let mut chart = single_panel(
+            root,
+            title,
+            (x_label, "density"),
+            lo..hi.max(lo + 1e-9),
+            0.0..top.max(1e-9),
+        )?;
         for (k, ((label, _), c)) in samples.iter().zip(&counts).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
             let mut outline = vec![(lo, 0.0)];
@@ -324,14 +341,10 @@ pub fn histograms(
                 .draw_series(LineSeries::new(outline, color.stroke_width(2)))
                 .map_err(plot_err)?
                 .label(label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                });
+                .legend(line_marker(color));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(Figure { svg })
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
+    })
 }
 
 /// One scatter panel: its title and its labelled point sets.
@@ -360,11 +373,7 @@ pub fn scatter_panels(
         ((x_max - x_min) * 0.03).max(1e-9),
         ((y_max - y_min) * 0.03).max(1e-9),
     );
-    let mut svg = String::new();
-    {
-        let root =
-            SVGBackend::with_string(&mut svg, (360 * panels.len() as u32, 400)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
+    svg_figure((360 * panels.len() as u32, 400), |root| {
         let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
         for (area, (panel_title, sets)) in root.split_evenly((1, panels.len())).iter().zip(panels) {
             let mut chart = ChartBuilder::on(area)
@@ -395,7 +404,6 @@ pub fn scatter_panels(
             }
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
-        root.present().map_err(plot_err)?;
-    }
-    Ok(Figure { svg })
+        Ok(())
+    })
 }

@@ -282,16 +282,7 @@ impl MlpPolicy {
 
     /// Overwrites θ from a flat vector laid out as [`MlpPolicy::params`].
     pub fn set_params(&mut self, theta: &DVector<f64>) -> Result<()> {
-        if theta.len() != self.n_params() {
-            return Err(Error::invalid(
-                "params.len()",
-                theta.len(),
-                format!(
-                    "must equal the policy's parameter count {}",
-                    self.n_params()
-                ),
-            ));
-        }
+        crate::nn::check_param_count(theta, self.n_params(), "policy")?;
         let n_net = self.net.n_params();
         self.net.set_params(&theta.rows(0, n_net).into_owned())?;
         if let PolicyHead::Gaussian { log_std } = &mut self.head {

@@ -56,10 +56,7 @@ pub fn frame_stride(env_id: &str) -> usize {
 }
 
 /// A world-coordinate view of `area`: `half_width` metres either side of `center`, y up.
-fn world_view<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    view: View,
-) -> DrawingArea<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>> {
+fn world_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, view: View) -> World<DB> {
     let (w, h) = area.dim_in_pixel();
     let half_height = view.half_width * h as f64 / w as f64;
     let [cx, cy] = view.center;
@@ -71,6 +68,31 @@ fn world_view<DB: DrawingBackend>(
         ))
 }
 
+/// A drawing area in world coordinates (metres, y up).
+type World<DB> = DrawingArea<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A polyline through `points` (world coordinates), `width` pixels wide.
+fn stroke<DB: DrawingBackend>(
+    a: &World<DB>,
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    width: u32,
+) -> std::result::Result<(), String> {
+    a.draw(&PathElement::new(points, color.stroke_width(width)))
+        .map_err(|e| e.to_string())
+}
+
+/// A filled disc at `center` (world coordinates), `radius` pixels across.
+fn dot<DB: DrawingBackend>(
+    a: &World<DB>,
+    center: (f64, f64),
+    radius: i32,
+    color: RGBColor,
+) -> std::result::Result<(), String> {
+    a.draw(&Circle::new(center, radius, color.filled()))
+        .map_err(|e| e.to_string())
+}
+
 /// Draws a robot's shapes onto `area` (cleared to white), `view` filling the area.
 pub fn draw_shapes<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -80,7 +102,6 @@ pub fn draw_shapes<DB: DrawingBackend>(
     area.fill(&WHITE).map_err(|e| e.to_string())?;
     let a = world_view(area, view);
     let px_per_m = area.dim_in_pixel().0 as f64 / (2.0 * view.half_width);
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     for shape in shapes {
         match *shape {
             Shape2d::Segment {
@@ -91,11 +112,7 @@ pub fn draw_shapes<DB: DrawingBackend>(
             } => {
                 let c = RGBColor(color[0], color[1], color[2]);
                 let w = ((width * px_per_m).round() as u32).max(1);
-                a.draw(&PathElement::new(
-                    vec![(p[0], p[1]), (q[0], q[1])],
-                    c.stroke_width(w),
-                ))
-                .map_err(e)?;
+                stroke(&a, vec![(p[0], p[1]), (q[0], q[1])], c, w)?;
             }
             Shape2d::Box {
                 center,
@@ -115,7 +132,8 @@ pub fn draw_shapes<DB: DrawingBackend>(
                     corner(-1.0, 1.0),
                 ];
                 let c = RGBColor(color[0], color[1], color[2]);
-                a.draw(&Polygon::new(pts, c.filled())).map_err(e)?;
+                a.draw(&Polygon::new(pts, c.filled()))
+                    .map_err(|e| e.to_string())?;
             }
             Shape2d::Circle {
                 center,
@@ -124,8 +142,7 @@ pub fn draw_shapes<DB: DrawingBackend>(
             } => {
                 let c = RGBColor(color[0], color[1], color[2]);
                 let r = ((radius * px_per_m).round() as i32).max(1);
-                a.draw(&Circle::new((center[0], center[1]), r, c.filled()))
-                    .map_err(e)?;
+                dot(&a, (center[0], center[1]), r, c)?;
             }
         }
     }
@@ -233,65 +250,40 @@ pub fn draw_state<DB: DrawingBackend>(
             },
         )
     };
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let dark = RGBColor(60, 60, 60);
     let pole_color = RGBColor(202, 152, 101);
     match env_id {
         "CartPole-v1" => {
             let (x, theta) = (state[0], state[2]);
             let a = view(2.6, 0.4);
-            a.draw(&PathElement::new(
-                vec![(-2.4, 0.0), (2.4, 0.0)],
-                dark.stroke_width(1),
-            ))
-            .map_err(e)?;
+            stroke(&a, vec![(-2.4, 0.0), (2.4, 0.0)], dark, 1)?;
             a.draw(&Rectangle::new(
                 [(x - 0.25, -0.075), (x + 0.25, 0.075)],
                 dark.filled(),
             ))
-            .map_err(e)?;
+            .map_err(|e| e.to_string())?;
             let tip = (x + theta.sin(), theta.cos());
-            a.draw(&PathElement::new(
-                vec![(x, 0.0), tip],
-                pole_color.stroke_width(8),
-            ))
-            .map_err(e)?;
-            a.draw(&Circle::new((x, 0.0), 4, RGBColor(129, 132, 203).filled()))
-                .map_err(e)?;
+            stroke(&a, vec![(x, 0.0), tip], pole_color, 8)?;
+            dot(&a, (x, 0.0), 4, RGBColor(129, 132, 203))?;
         }
         "Pendulum-v1" => {
             let theta = state[0];
             let a = view(1.5, 0.0);
             let tip = (theta.sin(), theta.cos());
-            a.draw(&PathElement::new(
-                vec![(0.0, 0.0), tip],
-                RGBColor(204, 77, 77).stroke_width(14),
-            ))
-            .map_err(e)?;
-            a.draw(&Circle::new((0.0, 0.0), 5, dark.filled()))
-                .map_err(e)?;
+            stroke(&a, vec![(0.0, 0.0), tip], RGBColor(204, 77, 77), 14)?;
+            dot(&a, (0.0, 0.0), 5, dark)?;
         }
         "Acrobot-v1" => {
             let (t1, t2) = (state[0], state[1]);
             let a = view(2.4, 0.0);
-            a.draw(&PathElement::new(
-                vec![(-2.2, 1.0), (2.2, 1.0)],
-                dark.stroke_width(1),
-            ))
-            .map_err(e)?;
+            stroke(&a, vec![(-2.2, 1.0), (2.2, 1.0)], dark, 1)?;
             let p1 = (t1.sin(), -t1.cos());
             let p2 = (p1.0 + (t1 + t2).sin(), p1.1 - (t1 + t2).cos());
             let link = RGBColor(0, 204, 204);
-            a.draw(&PathElement::new(
-                vec![(0.0, 0.0), p1],
-                link.stroke_width(10),
-            ))
-            .map_err(e)?;
-            a.draw(&PathElement::new(vec![p1, p2], link.stroke_width(10)))
-                .map_err(e)?;
+            stroke(&a, vec![(0.0, 0.0), p1], link, 10)?;
+            stroke(&a, vec![p1, p2], link, 10)?;
             for p in [(0.0, 0.0), p1] {
-                a.draw(&Circle::new(p, 5, RGBColor(204, 204, 0).filled()))
-                    .map_err(e)?;
+                dot(&a, p, 5, RGBColor(204, 204, 0))?;
             }
         }
         other => return Err(format!("no renderer for env {other}")),

@@ -122,6 +122,20 @@ pub fn orthogonal<R: Rng + ?Sized>(
     q * gain
 }
 
+/// Checks that a flat parameter vector has the `expected` length of the `owner` it is written
+/// into (`"network"`, `"policy"`), naming both in the error.
+pub(crate) fn check_param_count(p: &DVector<f64>, expected: usize, owner: &str) -> Result<()> {
+    if p.len() == expected {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "params.len()",
+            p.len(),
+            format!("must equal the {owner}'s parameter count {expected}"),
+        ))
+    }
+}
+
 impl Mlp {
     /// A network with layer widths `sizes` (`[in, hidden…, out]`), `hidden` activations on every
     /// layer but the last, `output` on the last; weights orthogonal with gain √2 on hidden layers
@@ -331,16 +345,7 @@ impl Mlp {
 
     /// Overwrites all parameters from a flat vector laid out as [`Mlp::params`].
     pub fn set_params(&mut self, p: &DVector<f64>) -> Result<()> {
-        if p.len() != self.n_params() {
-            return Err(Error::invalid(
-                "params.len()",
-                p.len(),
-                format!(
-                    "must equal the network's parameter count {}",
-                    self.n_params()
-                ),
-            ));
-        }
+        check_param_count(p, self.n_params(), "network")?;
         let mut o = 0;
         for l in &mut self.layers {
             let nw = l.w.len();
