@@ -1,6 +1,9 @@
 //! Chapter 1 experiments: REINFORCE on CartPole-v1.
 
+use std::path::{Path, PathBuf};
+
 use crate::error::Result;
+use crate::experiments::common::{save_figure, save_text};
 use crate::pg::reinforce::{train, ReinforceConfig, ReinforceRun};
 use crate::plot::{learning_curves, Curve, Figure};
 
@@ -92,4 +95,14 @@ pub fn seed_table(sweep: &SeedSweep) -> String {
         ));
     }
     t
+}
+
+/// The book's `reinforce_cartpole` figure: the learning curve over [`FIGURE_SEEDS`]
+/// (`reinforce_cartpole.svg`) and its [`seed_table`] (`reinforce_cartpole_seeds.md`).
+pub fn make_reinforce_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    let exp = reinforce_cartpole(&FIGURE_SEEDS, &figure_config())?;
+    Ok(vec![
+        save_figure(out, "reinforce_cartpole.svg", &exp.figure)?,
+        save_text(out, "reinforce_cartpole_seeds.md", &seed_table(&exp))?,
+    ])
 }

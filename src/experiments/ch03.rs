@@ -1,23 +1,26 @@
 //! Chapter 3 experiments: the covariance of the natural gradient, the cost of the explicit solve
 //! against conjugate gradient, and vanilla PG vs NPG vs TRPO.
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
-use crate::env::make;
+use crate::env::{make, Env};
 use crate::error::Result;
+use crate::experiments::common::{reinforce_curve, save_figure, save_text};
 use crate::nn::{orthogonal, Activation};
-use crate::pg::estimators::policy_gradient;
+use crate::pg::estimators::{policy_gradient, Estimator};
 use crate::pg::npg::{gauss_newton_fvp, mean_kl, natural_direction, Solver};
-use crate::pg::reinforce::{Reinforce, ReinforceConfig};
+use crate::pg::reinforce::ReinforceConfig;
 use crate::plot::{learning_curves, Curve, Figure};
 use crate::policy::MlpPolicy;
 use crate::rollout::{collect_episodes, EpisodeBatch};
+use crate::stats::mean;
 
 /// A fixed policy, batch and gradient estimate to take steps from: a linear-Gaussian policy on
 /// Pendulum's observation (3 weights and `log σ`: 4 parameters, a full-rank Fisher) with random
@@ -44,22 +47,29 @@ pub fn step_setting(seed: u64) -> Result<StepSetting> {
     });
     policy.set_params(&theta)?;
     let mut seeds = Xoshiro256PlusPlus::seed_from_u64(seed + 1);
-    let batch = collect_episodes(env.as_mut(), &policy, 20, &mut seeds, &mut rng)?;
-    let grad = policy_gradient(
-        crate::pg::estimators::Estimator::RewardToGo,
-        &policy,
-        &batch,
-        1.0,
-        None,
-    )?;
-    let obs = batch.obs_matrix();
-    let fisher = crate::pg::npg::gauss_newton_fisher(&policy, &obs);
+    let (batch, grad) = estimate(env.as_mut(), &policy, 20, &mut seeds, &mut rng)?;
+    let fisher = crate::pg::npg::gauss_newton_fisher(&policy, &batch.obs_matrix());
     Ok(StepSetting {
         policy,
         batch,
         grad,
         fisher,
     })
+}
+
+/// A batch of `episodes` episodes of `policy` and its REINFORCE estimate `ĝ` (reward-to-go
+/// weights, `γ = 1`, no baseline): the gradient both the covariance trials and the solve timings
+/// step along.
+fn estimate(
+    env: &mut dyn Env,
+    policy: &MlpPolicy,
+    episodes: usize,
+    seeds: &mut impl Rng,
+    rng: &mut impl Rng,
+) -> Result<(EpisodeBatch, DVector<f64>)> {
+    let batch = collect_episodes(env, policy, episodes, seeds, rng)?;
+    let grad = policy_gradient(Estimator::RewardToGo, policy, &batch, 1.0, None)?;
+    Ok((batch, grad))
 }
 
 /// One reparameterization trial: how differently a step moves the policy when θ = Aφ.
@@ -205,14 +215,7 @@ pub fn solve_timings(widths: &[usize]) -> Result<Vec<SolveTiming>> {
                 &mut rng,
             )?;
             let mut seeds = Xoshiro256PlusPlus::seed_from_u64(1);
-            let batch = collect_episodes(env.as_mut(), &policy, 10, &mut seeds, &mut rng)?;
-            let grad = policy_gradient(
-                crate::pg::estimators::Estimator::RewardToGo,
-                &policy,
-                &batch,
-                1.0,
-                None,
-            )?;
+            let (batch, grad) = estimate(env.as_mut(), &policy, 10, &mut seeds, &mut rng)?;
             let obs = batch.obs_matrix();
             let fvp = |v: &DVector<f64>| gauss_newton_fvp(&policy, &obs, v);
             let t = Instant::now();
@@ -271,25 +274,17 @@ pub fn compare(
             let runs = seeds
                 .par_iter()
                 .map(|&seed| {
-                    let mut agent = Reinforce::new(&ReinforceConfig {
+                    reinforce_curve(&ReinforceConfig {
                         seed,
                         ..base.clone()
-                    })?;
-                    while !agent.is_done() {
-                        agent.update()?;
-                    }
-                    let logs = &agent.state.logs;
-                    Ok((
-                        logs.iter()
-                            .map(|l| l.env_steps as f64)
-                            .collect::<Vec<f64>>(),
-                        logs.iter().map(|l| l.mean_return).collect::<Vec<f64>>(),
-                    ))
+                    })
                 })
                 .collect::<Result<Vec<_>>>()?;
+            // The mean of the last five updates, summed from the last one back: the order the
+            // published tables were computed in, so their bits stay.
             finals.push(
                 runs.iter()
-                    .map(|(_, y)| y.iter().rev().take(5).sum::<f64>() / 5.0)
+                    .map(|(_, y)| mean(&y.iter().rev().take(5).copied().collect::<Vec<_>>()))
                     .collect(),
             );
             Curve::resampled(label.clone(), &runs, 100)
@@ -338,10 +333,69 @@ pub fn finals_table(labels: &[String], finals: &[Vec<f64>], seeds: &[u64]) -> St
         for v in f {
             t.push_str(&format!(" {v:.1} |"));
         }
-        t.push_str(&format!(
-            " {:.1} |\n",
-            f.iter().sum::<f64>() / f.len() as f64
-        ));
+        t.push_str(&format!(" {:.1} |\n", mean(f)));
     }
     t
+}
+
+/// The markdown table of the covariance trials: per condition number of `A`, the KL between the
+/// two parameterizations' results for each kind of step, and the natural step's own KL size.
+pub fn covariance_table(trials: &[CovarianceTrial]) -> String {
+    let mut table = String::from(
+        "| condition number of A | KL between vanilla results | KL between natural results | KL size of the natural step |\n|---:|---:|---:|---:|\n",
+    );
+    for t in trials {
+        table.push_str(&format!(
+            "| {:.1} | {:.3e} | {:.3e} | {:.3e} |\n",
+            t.condition, t.vanilla_kl, t.natural_kl, t.natural_step_kl
+        ));
+    }
+    table
+}
+
+/// The book's `npg_covariance` figure: vanilla vs natural steps under θ = Aφ for the setting of
+/// seed 7 (`npg_covariance.svg`) and the [`covariance_table`] (`npg_covariance.md`).
+pub fn make_npg_covariance(out: &Path) -> Result<Vec<PathBuf>> {
+    let trials = covariance_trials(7)?;
+    Ok(vec![
+        save_figure(out, "npg_covariance.svg", &covariance_figure(&trials)?)?,
+        save_text(out, "npg_covariance.md", &covariance_table(&trials))?,
+    ])
+}
+
+/// The figure and table of [`compare`] over [`method_configs`] on `env`, seeds 1–5:
+/// `methods_{env}.svg` and `methods_{env}.md`.
+fn make_methods(out: &Path, env: &str, steps: usize, title: &str) -> Result<Vec<PathBuf>> {
+    let seeds = [1, 2, 3, 4, 5];
+    let configs = method_configs(env, steps);
+    let (figure, finals) = compare(&configs, &seeds, title)?;
+    let labels: Vec<String> = configs.iter().map(|(l, _)| l.clone()).collect();
+    Ok(vec![
+        save_figure(out, &format!("methods_{env}.svg"), &figure)?,
+        save_text(
+            out,
+            &format!("methods_{env}.md"),
+            &finals_table(&labels, &finals, &seeds),
+        )?,
+    ])
+}
+
+/// The book's `methods_cartpole` figure: vanilla PG vs NPG vs TRPO on CartPole-v1 at 250k steps.
+pub fn make_methods_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    make_methods(
+        out,
+        "cartpole",
+        250_000,
+        "Vanilla PG vs NPG vs TRPO on CartPole-v1 (equal step budget)",
+    )
+}
+
+/// The book's `methods_pendulum` figure: vanilla PG vs NPG vs TRPO on Pendulum-v1 at 200k steps.
+pub fn make_methods_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    make_methods(
+        out,
+        "pendulum",
+        200_000,
+        "Vanilla PG vs NPG vs TRPO on Pendulum-v1 (equal step budget)",
+    )
 }

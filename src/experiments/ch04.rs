@@ -1,6 +1,8 @@
 //! Chapter 4 experiments: GAE's bias–variance trade across λ on a finite MDP where the exact
 //! gradient is known, and the "implementation matters" ablation of PPO's code-level details.
 
+use std::path::{Path, PathBuf};
+
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -12,12 +14,14 @@ use crate::env::TimeLimit;
 use crate::error::Result;
 use crate::exact::policy_evaluation;
 use crate::experiments::ch02::{random_layered_mdp, random_tabular_policy, summarize};
+use crate::experiments::common::{save_figure, save_text};
 use crate::pg::estimators::{gradient_from_weights, Estimator};
 use crate::pg::exact_gradient::{policy_gradient_exact, policy_table};
 use crate::pg::gae::episode_advantages;
 use crate::pg::ppo::{train, PpoConfig, PpoRun};
 use crate::plot::{learning_curves, Curve, Figure};
 use crate::rollout::{collect_episodes, EpisodeBatch};
+use crate::stats::{mean, median, std_population};
 
 /// The λ grid of the bias–variance figure.
 pub const LAMBDAS: [f64; 11] = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
@@ -165,6 +169,7 @@ pub fn gae_figures(m: &GaeMeasurement) -> Result<(Figure, Figure)> {
         let noisy: Vec<f64> = m.noisy_value.iter().map(f).collect();
         (exact, noisy)
     };
+    let line = |label: &str, y: Vec<f64>| Curve::new(label, x.clone(), vec![y]);
     let noisy_label = format!("V̂ = V^π + ε, σ = {}", m.value_noise);
     let (be, bn) = series(&|p| p.bias);
     let (fe, _) = series(&|p| p.noise_floor);
@@ -173,9 +178,9 @@ pub fn gae_figures(m: &GaeMeasurement) -> Result<(Figure, Figure)> {
         "λ",
         "‖E ĝ − ∇J‖",
         &[
-            Curve::new("exact V^π", x.clone(), vec![be])?,
-            Curve::new(noisy_label.clone(), x.clone(), vec![bn])?,
-            Curve::new("sampling-noise floor √(tr Cov / B)", x.clone(), vec![fe])?,
+            line("exact V^π", be)?,
+            line(&noisy_label, bn)?,
+            line("sampling-noise floor √(tr Cov / B)", fe)?,
         ],
     )?;
     let (ve, vn) = series(&|p| p.total_variance);
@@ -183,10 +188,7 @@ pub fn gae_figures(m: &GaeMeasurement) -> Result<(Figure, Figure)> {
         "Variance of the GAE(γ, λ) gradient, tr Cov ĝ",
         "λ",
         "tr Cov ĝ",
-        &[
-            Curve::new("exact V^π", x.clone(), vec![ve])?,
-            Curve::new(noisy_label, x, vec![vn])?,
-        ],
+        &[line("exact V^π", ve)?, line(&noisy_label, vn)?],
     )?;
     Ok((bias, variance))
 }
@@ -318,7 +320,7 @@ pub fn ablation_figure(ablation: &Ablation, title: &str) -> Result<Figure> {
     learning_curves(title, "environment steps", "mean episode return", &curves)
 }
 
-/// A markdown table: each arm's final return per seed, their mean ± std and median.
+/// A markdown table: each arm's final return per seed, their mean ± std (population) and median.
 pub fn ablation_table(ablation: &Ablation) -> String {
     let seeds: Vec<String> = ablation.seeds.iter().map(|s| format!("seed {s}")).collect();
     let mut t = format!(
@@ -328,17 +330,68 @@ pub fn ablation_table(ablation: &Ablation) -> String {
     );
     for (label, runs) in ablation.labels.iter().zip(&ablation.runs) {
         let finals: Vec<f64> = runs.iter().map(PpoRun::final_return).collect();
-        let n = finals.len() as f64;
-        let mean = finals.iter().sum::<f64>() / n;
-        let std = (finals.iter().map(|f| (f - mean).powi(2)).sum::<f64>() / n).sqrt();
-        let mut sorted = finals.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2];
         let cells: Vec<String> = finals.iter().map(|f| format!("{f:.1}")).collect();
         t.push_str(&format!(
-            "| {label} | {} | {mean:.1} ± {std:.1} | {median:.1} |\n",
-            cells.join(" | ")
+            "| {label} | {} | {:.1} ± {:.1} | {:.1} |\n",
+            cells.join(" | "),
+            mean(&finals),
+            std_population(&finals),
+            median(&finals)
         ));
     }
     t
+}
+
+/// The book's `gae_lambda` figures: bias (`gae_lambda_bias.svg`) and variance
+/// (`gae_lambda_variance.svg`) across [`LAMBDAS`], 2000 batches of 10 episodes, critic noise
+/// σ = 0.5, and the [`gae_table`] (`gae_lambda.md`).
+pub fn make_gae_lambda(out: &Path) -> Result<Vec<PathBuf>> {
+    let m = measure_gae(2000, 10, 0.5)?;
+    let (bias, variance) = gae_figures(&m)?;
+    Ok(vec![
+        save_figure(out, "gae_lambda_bias.svg", &bias)?,
+        save_figure(out, "gae_lambda_variance.svg", &variance)?,
+        save_text(out, "gae_lambda.md", &gae_table(&m))?,
+    ])
+}
+
+/// The [`ablation`] of `reference` over seeds 1–5: its figure (`{name}.svg`) and table
+/// (`{name}.md`).
+fn make_ablation(
+    out: &Path,
+    name: &str,
+    reference: &PpoConfig,
+    title: &str,
+) -> Result<Vec<PathBuf>> {
+    let ablation = ablation(reference, &[1, 2, 3, 4, 5])?;
+    Ok(vec![
+        save_figure(
+            out,
+            &format!("{name}.svg"),
+            &ablation_figure(&ablation, title)?,
+        )?,
+        save_text(out, &format!("{name}.md"), &ablation_table(&ablation))?,
+    ])
+}
+
+/// The book's `ppo_ablation_cartpole` figure: the ablation of CleanRL's CartPole configuration
+/// ([`PpoConfig::default`]).
+pub fn make_ppo_ablation_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
+    make_ablation(
+        out,
+        "ppo_ablation_cartpole",
+        &PpoConfig::default(),
+        "PPO on CartPole-v1: one code-level detail flipped at a time",
+    )
+}
+
+/// The book's `ppo_ablation_pendulum` figure: the ablation of rl-zoo's Pendulum settings
+/// ([`PpoConfig::pendulum`]).
+pub fn make_ppo_ablation_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
+    make_ablation(
+        out,
+        "ppo_ablation_pendulum",
+        &PpoConfig::pendulum(),
+        "PPO on Pendulum-v1: one code-level detail flipped at a time",
+    )
 }

@@ -12,7 +12,7 @@
 //!   (mismatched) or one gain per dimension (matched), scored by the error of the value of the
 //!   reward computed in the model.
 //!
-//! Trial `r` of a sweep is seeded with [`run_seed`]`(seed, r)` for
+//! Trial `r` of a sweep is seeded with [`run_seed`](crate::experiments::common::run_seed)`(seed, r)` for
 //! every method and sample size's data draw, and the trials run in parallel without the thread
 //! count changing a bit of the result.
 
@@ -20,7 +20,6 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
-use rayon::prelude::*;
 
 use crate::env::tabular::{
     chain, chain_features, FiniteMdp, CHAIN_FEATURES, CHAIN_GAMMA, CHAIN_STATES,
@@ -28,7 +27,7 @@ use crate::env::tabular::{
 use crate::error::{Error, Result};
 use crate::exact::{expected_return, greedy_policy, q_from_v, value_iteration};
 use crate::experiments::common::{
-    chain_classes, learned_values, run_seed, save_figure, save_text, Method,
+    chain_classes, learned_values, save_figure, save_text, seeded_runs, Method,
 };
 use crate::mbrl::itervaml::itervaml_gaussian;
 use crate::mbrl::model_class::{
@@ -84,28 +83,53 @@ pub struct SweepCell {
     pub scores: Vec<Score>,
 }
 
-/// Every class × method × sample size on the chain, `trials` trials each (trial `r` draws its data
-/// from [`run_seed`]`(seed, r)`, the same data for every method and class).
-pub fn chain_sweep(per_pair: &[usize], trials: usize, seed: u64) -> Result<Vec<SweepCell>> {
-    let mdp = chain();
+/// The results of one cell of a [`sweep`]: class name, method, sample size, one result per trial.
+type SweepResults<T> = (&'static str, Method, usize, Vec<T>);
+
+/// `trial(class, method, size, seed)` for every class × method × sample size, `trials` trials
+/// each, in that nesting order: trial `r` is seeded with
+/// [`run_seed`](crate::experiments::common::run_seed)`(seed, r)` for every method and class, so
+/// they all see the same data.
+fn sweep<C: Sync, T: Send>(
+    classes: &[(&'static str, C)],
+    sizes: &[usize],
+    trials: usize,
+    seed: u64,
+    trial: impl Fn(&C, Method, usize, u64) -> Result<T> + Sync + Send,
+) -> Result<Vec<SweepResults<T>>> {
     let mut cells = Vec::new();
-    for (name, class) in chain_classes() {
+    for (name, class) in classes {
         for method in Method::ALL {
-            for &m in per_pair {
-                let scores = (0..trials)
-                    .into_par_iter()
-                    .map(|r| chain_trial(&mdp, &class, method, m, run_seed(seed, r)))
-                    .collect::<Result<Vec<_>>>()?;
-                cells.push(SweepCell {
-                    class: name,
-                    method,
-                    per_pair: m,
-                    scores,
-                });
+            for &size in sizes {
+                let results = seeded_runs(trials, seed, |s| trial(class, method, size, s))?;
+                cells.push((*name, method, size, results));
             }
         }
     }
     Ok(cells)
+}
+
+/// Every class × method × sample size on the chain, `trials` trials each (trial `r`'s data from
+/// [`run_seed`](crate::experiments::common::run_seed)`(seed, r)`, the same for every method and
+/// class).
+pub fn chain_sweep(per_pair: &[usize], trials: usize, seed: u64) -> Result<Vec<SweepCell>> {
+    let mdp = chain();
+    let cells = sweep(
+        &chain_classes(),
+        per_pair,
+        trials,
+        seed,
+        |class, method, m, s| chain_trial(&mdp, class, method, m, s),
+    )?;
+    Ok(cells
+        .into_iter()
+        .map(|(class, method, per_pair, scores)| SweepCell {
+            class,
+            method,
+            per_pair,
+            scores,
+        })
+        .collect())
 }
 
 /// The true chain's `V*` and the return of its optimal policy.
@@ -382,7 +406,8 @@ pub struct GaussianCell {
 }
 
 /// Every class × method × sample size in `dim` dimensions, `trials` trials each (trial `r`'s data
-/// from [`run_seed`]`(seed, r)`, the same for every method and class).
+/// from [`run_seed`](crate::experiments::common::run_seed)`(seed, r)`, the same for every method
+/// and class).
 pub fn gaussian_sweep(
     dim: usize,
     samples: &[usize],
@@ -390,25 +415,23 @@ pub fn gaussian_sweep(
     seed: u64,
 ) -> Result<Vec<GaussianCell>> {
     let system = LinearSystem::new(dim)?;
-    let mut cells = Vec::new();
-    for (name, class) in gaussian_classes(dim) {
-        for method in Method::ALL {
-            for &n in samples {
-                let errors = (0..trials)
-                    .into_par_iter()
-                    .map(|r| gaussian_trial(&system, &class, method, n, run_seed(seed, r)))
-                    .collect::<Result<Vec<_>>>()?;
-                cells.push(GaussianCell {
-                    dim,
-                    class: name,
-                    method,
-                    n,
-                    errors,
-                });
-            }
-        }
-    }
-    Ok(cells)
+    let cells = sweep(
+        &gaussian_classes(dim),
+        samples,
+        trials,
+        seed,
+        |class, method, n, s| gaussian_trial(&system, class, method, n, s),
+    )?;
+    Ok(cells
+        .into_iter()
+        .map(|(class, method, n, errors)| GaussianCell {
+            dim,
+            class,
+            method,
+            n,
+            errors,
+        })
+        .collect())
 }
 
 /// The Gaussian sweep's figure: value error against `log₁₀ n`, one curve per class and method.

@@ -9,7 +9,7 @@
 //!   policy's *true* `J`. MLE's model, fitted on population counts (`n(x,a,x') ∝ P(x'|x,a)`),
 //!   does not depend on the policy, so it is fitted once; PAML's is refitted to the true gradient
 //!   at the current policy, warm-started from the previous fit. Run `r` draws its initial policy
-//!   from [`run_seed`]`(seed, r)`, the same for every method.
+//!   from [`run_seed`](crate::experiments::common::run_seed)`(seed, r)`, the same for every method.
 //! - **Comparison** ([`comparison`]): each method's final policy by its true return. The
 //!   value-based methods plan as in chapter 6 (value iteration in the MLE and VAML models, greedy;
 //!   IterVAML's greedy `Q_K`), on population counts; the policy-gradient planners (MLE, VAML and
@@ -17,13 +17,11 @@
 
 use std::path::{Path, PathBuf};
 
-use rayon::prelude::*;
-
 use crate::env::tabular::{chain, chain_features, FiniteMdp, CHAIN_FEATURES, CHAIN_STATES};
 use crate::error::Result;
 use crate::exact::{expected_return, greedy_policy};
 use crate::experiments::common::{
-    chain_classes, learned_values, run_seed, save_figure, save_text, Method,
+    chain_classes, learned_values, save_figure, save_text, seeded_runs, Method,
 };
 use crate::mbrl::itervaml::CHAIN_ITERATIONS as ITERVAML_ITERATIONS;
 use crate::mbrl::model_class::{BlockClass, TransitionCounts};
@@ -34,7 +32,7 @@ use crate::stats::mean_se;
 /// Runs (initial policies) of the figures and the table.
 pub const RUNS: usize = 10;
 
-/// `runs` closed-loop runs of `planner` (run `r` from [`run_seed`]`(seed, r)`), in parallel
+/// `runs` closed-loop runs of `planner` (run `r` from [`run_seed`](crate::experiments::common::run_seed)`(seed, r)`), in parallel
 /// without the thread count changing a bit.
 pub fn closed_loop_runs(
     class: &BlockClass,
@@ -45,10 +43,7 @@ pub fn closed_loop_runs(
 ) -> Result<Vec<ClosedLoopRun>> {
     let mdp = chain();
     let task = ClosedLoop::exact(&mdp, class, chain_features(CHAIN_STATES, CHAIN_FEATURES));
-    (0..runs)
-        .into_par_iter()
-        .map(|r| task.run(planner, iterations, run_seed(seed, r)))
-        .collect()
+    seeded_runs(runs, seed, |s| task.run(planner, iterations, s))
 }
 
 /// The closed-loop runs of one class and planner.

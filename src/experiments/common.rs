@@ -1,10 +1,12 @@
-//! What the chapters' experiments share: the seed of a run, writing a figure's files, and the
-//! value-based model learners of chapters 6 and 7 on the chain ([`crate::env::tabular::chain`])
-//! with its two model classes.
+//! What the chapters' experiments share: the seed of a run and runs in parallel over those seeds,
+//! a REINFORCE-family learning curve, writing a figure's files, and the value-based model
+//! learners of chapters 6 and 7 on the chain ([`crate::env::tabular::chain`]) with its two model
+//! classes.
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use crate::env::tabular::{FiniteMdp, CHAIN_BLOCKS, CHAIN_STATES};
 use crate::error::Result;
@@ -13,12 +15,40 @@ use crate::io::write_atomic;
 use crate::mbrl::itervaml::{greedy_value, itervaml, CHAIN_ITERATIONS};
 use crate::mbrl::model_class::{BlockClass, BlockModel, TransitionCounts};
 use crate::mbrl::vaml::fit_vaml;
+use crate::pg::reinforce::{Reinforce, ReinforceConfig};
 use crate::plot::Figure;
 
 /// The seed of run `r` of an experiment seeded with `seed`: `seed · 1000003 + r` (wrapping), so
 /// runs of different experiments seeded alike share their streams (common random numbers).
 pub fn run_seed(seed: u64, r: usize) -> u64 {
     seed.wrapping_mul(1_000_003).wrapping_add(r as u64)
+}
+
+/// `run(run_seed(seed, r))` for every run `r` in `0..runs`, in parallel: each run owns its seed,
+/// so the results, in run order, do not depend on the thread count.
+pub fn seeded_runs<T: Send>(
+    runs: usize,
+    seed: u64,
+    run: impl Fn(u64) -> Result<T> + Sync + Send,
+) -> Result<Vec<T>> {
+    (0..runs)
+        .into_par_iter()
+        .map(|r| run(run_seed(seed, r)))
+        .collect()
+}
+
+/// Trains a REINFORCE-family agent (REINFORCE, NPG or TRPO, as `config` says) to the end of its
+/// budget and returns its learning curve: environment steps and mean episode return per update.
+pub fn reinforce_curve(config: &ReinforceConfig) -> Result<(Vec<f64>, Vec<f64>)> {
+    let mut agent = Reinforce::new(config)?;
+    while !agent.is_done() {
+        agent.update()?;
+    }
+    let logs = &agent.state.logs;
+    Ok((
+        logs.iter().map(|l| l.env_steps as f64).collect(),
+        logs.iter().map(|l| l.mean_return).collect(),
+    ))
 }
 
 /// Writes `text` to `out_dir/file` atomically and returns the path.

@@ -1,6 +1,8 @@
-//! One function per book figure. Each returns its data and its [`crate::plot::Figure`], so the
-//! same code drives the chapter test (small budget), the book figure (`rlbook figures`), the
-//! notebook cell and the CLI.
+//! The book's experiments, one module per chapter. Each chapter's functions return their data
+//! and their [`crate::plot::Figure`], so the same code drives the chapter test (small budget),
+//! the book figure, the notebook cell and the CLI; each chapter's `make_*` functions write one
+//! book figure's files at the book's budget. This module is the registry of those figures
+//! ([`FIGURES`]) and [`make_figures`], which `rlbook figures` runs.
 
 pub mod ch01;
 pub mod ch02;
@@ -11,6 +13,7 @@ pub mod ch06;
 pub mod ch07;
 pub mod ch07_linear;
 pub mod common;
+pub mod robot_figures;
 pub mod robots;
 
 use std::path::{Path, PathBuf};
@@ -18,8 +21,6 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::experiments::common::{save_figure, save_text};
-use crate::pg::estimators::Estimator;
 
 /// A figure generator: writes its files into the folder and returns their paths.
 type Generator = fn(&Path) -> Result<Vec<PathBuf>>;
@@ -52,67 +53,67 @@ pub const FIGURES: &[FigureSpec] = &[
         name: "reinforce_cartpole",
         about: "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
         cost: Cost::Light,
-        make: reinforce_cartpole,
+        make: ch01::make_reinforce_cartpole,
     },
     FigureSpec {
         name: "variance_finite_mdp",
         about: "Ch. 2: bias and variance of every estimator against the exact gradient on a finite MDP (and with rewards shifted by 10)",
         cost: Cost::Light,
-        make: variance_finite_mdp,
+        make: ch02::make_variance_finite_mdp,
     },
     FigureSpec {
         name: "variance_cartpole",
         about: "Ch. 2: variance of every estimator on CartPole-v1 at a fixed policy",
         cost: Cost::Light,
-        make: variance_cartpole,
+        make: ch02::make_variance_cartpole,
     },
     FigureSpec {
         name: "short_corridor",
         about: "Ch. 2: Sutton & Barto's short corridor: the exact value curve, Figures 13.1 and 13.2 from 100 runs × 1000 episodes",
         cost: Cost::Light,
-        make: short_corridor,
+        make: ch02::make_short_corridor,
     },
     FigureSpec {
         name: "cartpole_estimators",
         about: "Ch. 2: total return vs reward-to-go vs learned baseline on CartPole-v1, 5 seeds, equal step budget",
         cost: Cost::Light,
-        make: cartpole_estimators,
+        make: ch02::make_cartpole_estimators,
     },
     FigureSpec {
         name: "npg_covariance",
         about: "Ch. 3: vanilla vs natural steps under a reparameterization θ = Aφ, and a table of the trials",
         cost: Cost::Light,
-        make: npg_covariance,
+        make: ch03::make_npg_covariance,
     },
     FigureSpec {
         name: "methods_cartpole",
         about: "Ch. 3: vanilla PG vs NPG vs TRPO on CartPole-v1, 5 seeds, 250k steps, and the final returns",
         cost: Cost::Light,
-        make: methods_cartpole,
+        make: ch03::make_methods_cartpole,
     },
     FigureSpec {
         name: "methods_pendulum",
         about: "Ch. 3: vanilla PG vs NPG vs TRPO on Pendulum-v1, 5 seeds, 200k steps, and the final returns",
         cost: Cost::Light,
-        make: methods_pendulum,
+        make: ch03::make_methods_pendulum,
     },
     FigureSpec {
         name: "gae_lambda",
         about: "Ch. 4: bias and variance of the GAE(γ, λ) policy gradient across λ on a finite MDP, exact and imperfect critic",
         cost: Cost::Light,
-        make: gae_lambda,
+        make: ch04::make_gae_lambda,
     },
     FigureSpec {
         name: "ppo_ablation_cartpole",
         about: "Ch. 4: PPO's code-level details flipped one at a time on CartPole-v1 (CleanRL's configuration, 500k steps), 5 seeds",
         cost: Cost::Heavy,
-        make: ppo_ablation_cartpole,
+        make: ch04::make_ppo_ablation_cartpole,
     },
     FigureSpec {
         name: "ppo_ablation_pendulum",
         about: "Ch. 4: PPO's code-level details flipped one at a time on Pendulum-v1 (rl-zoo settings, 100k steps), 5 seeds",
         cost: Cost::Heavy,
-        make: ppo_ablation_pendulum,
+        make: ch04::make_ppo_ablation_pendulum,
     },
     FigureSpec {
         name: "dyna_maze",
@@ -136,31 +137,31 @@ pub const FIGURES: &[FigureSpec] = &[
         name: "robot_cartpole",
         about: "Robots: PPO vs TRPO on the rapier cart-pole, 3 seeds, the evaluation table and an animation of PPO's policy",
         cost: Cost::Heavy,
-        make: robot_cartpole,
+        make: robot_figures::make_robot_cartpole,
     },
     FigureSpec {
         name: "robot_pendulum",
         about: "Robots: PPO vs TRPO on the rapier pendulum swing-up, 3 seeds, the evaluation table and an animation of PPO's policy",
         cost: Cost::Heavy,
-        make: robot_pendulum,
+        make: robot_figures::make_robot_pendulum,
     },
     FigureSpec {
         name: "robot_acrobot",
         about: "Robots: PPO vs TRPO on the rapier acrobot, 3 seeds, the evaluation table and an animation of PPO's policy",
         cost: Cost::Heavy,
-        make: robot_acrobot,
+        make: robot_figures::make_robot_acrobot,
     },
     FigureSpec {
         name: "robot_reacher",
         about: "Robots: PPO vs TRPO on the rapier reacher, 3 seeds, the evaluation table and an animation of PPO's policy",
         cost: Cost::Heavy,
-        make: robot_reacher,
+        make: robot_figures::make_robot_reacher,
     },
     FigureSpec {
         name: "robot_hopper",
         about: "Robots: PPO vs TRPO on the rapier hopper, 3 seeds, the evaluation table and an animation of PPO's policy",
         cost: Cost::Heavy,
-        make: robot_hopper,
+        make: robot_figures::make_robot_hopper,
     },
     FigureSpec {
         name: "vaml_chain",
@@ -243,261 +244,4 @@ pub fn make_figures(selection: Selection, out_dir: &Path) -> Result<Vec<PathBuf>
         .map(|f| (f.make)(out_dir))
         .collect::<Result<Vec<Vec<PathBuf>>>>()?;
     Ok(per_figure.into_iter().flatten().collect())
-}
-
-fn reinforce_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
-    let exp = ch01::reinforce_cartpole(&ch01::FIGURE_SEEDS, &ch01::figure_config())?;
-    Ok(vec![
-        save_figure(out, "reinforce_cartpole.svg", &exp.figure)?,
-        save_text(out, "reinforce_cartpole_seeds.md", &ch01::seed_table(&exp))?,
-    ])
-}
-
-fn variance_finite_mdp(out: &Path) -> Result<Vec<PathBuf>> {
-    let plain = ch02::measure_finite_mdp(0.0, 2000, 10)?;
-    let shifted = ch02::measure_finite_mdp(10.0, 2000, 10)?;
-    let summary = format!(
-        "Exact values at the fixed θ: J(θ) = {:.4}, ‖∇J(θ)‖ = {:.4} ({} parameters); 2000 batches of \
-         10 episodes.\n",
-        plain.exact_return,
-        plain.exact_gradient.norm(),
-        plain.exact_gradient.len()
-    );
-    Ok(vec![
-        save_figure(
-            out,
-            "variance_finite_mdp.svg",
-            &ch02::projection_figure(
-                "Sampling distribution of ĝ along ∇J (finite MDP)",
-                &plain.stats,
-            )?,
-        )?,
-        save_text(
-            out,
-            "variance_finite_mdp.md",
-            &format!(
-                "{summary}\n{}",
-                ch02::stats_table(&plain.stats, Some(&plain.exact_gradient))
-            ),
-        )?,
-        save_text(
-            out,
-            "variance_finite_mdp_shifted.md",
-            &ch02::stats_table(&shifted.stats, Some(&shifted.exact_gradient)),
-        )?,
-    ])
-}
-
-fn variance_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
-    let stats = ch02::measure_cartpole(0.0, 10, 500, 10)?;
-    Ok(vec![
-        save_figure(
-            out,
-            "variance_cartpole.svg",
-            &ch02::projection_figure(
-                "Sampling distribution of ĝ along E[ĝ] (CartPole-v1)",
-                &stats,
-            )?,
-        )?,
-        save_text(
-            out,
-            "variance_cartpole.md",
-            &ch02::stats_table(&stats, None),
-        )?,
-    ])
-}
-
-fn short_corridor(out: &Path) -> Result<Vec<PathBuf>> {
-    let fig_13_1: Vec<_> = ch02::FIGURE_13_1
-        .iter()
-        .map(|l| Ok((*l, ch02::corridor_runs(*l, 100, 1000, 1)?)))
-        .collect::<Result<_>>()?;
-    let fig_13_2: Vec<_> = ch02::FIGURE_13_2
-        .iter()
-        .map(|l| Ok((*l, ch02::corridor_runs(*l, 100, 1000, 1)?)))
-        .collect::<Result<_>>()?;
-    let table = ch02::corridor_table(fig_13_1.iter().chain(&fig_13_2[1..]));
-    Ok(vec![
-        save_figure(
-            out,
-            "short_corridor_value.svg",
-            &ch02::corridor_value_figure()?,
-        )?,
-        save_figure(
-            out,
-            "short_corridor_reinforce.svg",
-            &ch02::corridor_figure("REINFORCE on the short corridor (S&B Fig. 13.1)", &fig_13_1)?,
-        )?,
-        save_figure(
-            out,
-            "short_corridor_baseline.svg",
-            &ch02::corridor_figure("REINFORCE with baseline (S&B Fig. 13.2)", &fig_13_2)?,
-        )?,
-        save_text(out, "short_corridor.md", &table)?,
-    ])
-}
-
-fn cartpole_estimators(out: &Path) -> Result<Vec<PathBuf>> {
-    let figure = ch02::cartpole_estimators(
-        &[
-            Estimator::TotalReturn,
-            Estimator::RewardToGo,
-            Estimator::ValueBaseline,
-        ],
-        &[1, 2, 3, 4, 5],
-        300_000,
-    )?;
-    Ok(vec![save_figure(out, "cartpole_estimators.svg", &figure)?])
-}
-
-fn npg_covariance(out: &Path) -> Result<Vec<PathBuf>> {
-    let trials = ch03::covariance_trials(7)?;
-    let mut table = String::from(
-        "| condition number of A | KL between vanilla results | KL between natural results | KL size of the natural step |\n|---:|---:|---:|---:|\n",
-    );
-    for t in &trials {
-        table.push_str(&format!(
-            "| {:.1} | {:.3e} | {:.3e} | {:.3e} |\n",
-            t.condition, t.vanilla_kl, t.natural_kl, t.natural_step_kl
-        ));
-    }
-    Ok(vec![
-        save_figure(
-            out,
-            "npg_covariance.svg",
-            &ch03::covariance_figure(&trials)?,
-        )?,
-        save_text(out, "npg_covariance.md", &table)?,
-    ])
-}
-
-fn methods(out: &Path, env: &str, steps: usize, title: &str) -> Result<Vec<PathBuf>> {
-    let seeds = [1, 2, 3, 4, 5];
-    let configs = ch03::method_configs(env, steps);
-    let (figure, finals) = ch03::compare(&configs, &seeds, title)?;
-    let labels: Vec<String> = configs.iter().map(|(l, _)| l.clone()).collect();
-    Ok(vec![
-        save_figure(out, &format!("methods_{env}.svg"), &figure)?,
-        save_text(
-            out,
-            &format!("methods_{env}.md"),
-            &ch03::finals_table(&labels, &finals, &seeds),
-        )?,
-    ])
-}
-
-fn methods_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
-    methods(
-        out,
-        "cartpole",
-        250_000,
-        "Vanilla PG vs NPG vs TRPO on CartPole-v1 (equal step budget)",
-    )
-}
-
-fn methods_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
-    methods(
-        out,
-        "pendulum",
-        200_000,
-        "Vanilla PG vs NPG vs TRPO on Pendulum-v1 (equal step budget)",
-    )
-}
-
-fn gae_lambda(out: &Path) -> Result<Vec<PathBuf>> {
-    let m = ch04::measure_gae(2000, 10, 0.5)?;
-    let (bias, variance) = ch04::gae_figures(&m)?;
-    Ok(vec![
-        save_figure(out, "gae_lambda_bias.svg", &bias)?,
-        save_figure(out, "gae_lambda_variance.svg", &variance)?,
-        save_text(out, "gae_lambda.md", &ch04::gae_table(&m))?,
-    ])
-}
-
-fn ppo_ablation(
-    out: &Path,
-    name: &str,
-    reference: &crate::pg::ppo::PpoConfig,
-    title: &str,
-) -> Result<Vec<PathBuf>> {
-    let ablation = ch04::ablation(reference, &[1, 2, 3, 4, 5])?;
-    Ok(vec![
-        save_figure(
-            out,
-            &format!("{name}.svg"),
-            &ch04::ablation_figure(&ablation, title)?,
-        )?,
-        save_text(out, &format!("{name}.md"), &ch04::ablation_table(&ablation))?,
-    ])
-}
-
-fn ppo_ablation_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
-    ppo_ablation(
-        out,
-        "ppo_ablation_cartpole",
-        &crate::pg::ppo::PpoConfig::default(),
-        "PPO on CartPole-v1: one code-level detail flipped at a time",
-    )
-}
-
-fn ppo_ablation_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
-    ppo_ablation(
-        out,
-        "ppo_ablation_pendulum",
-        &crate::pg::ppo::PpoConfig::pendulum(),
-        "PPO on Pendulum-v1: one code-level detail flipped at a time",
-    )
-}
-
-fn robot_cartpole(out: &Path) -> Result<Vec<PathBuf>> {
-    robot_figures(out, "robot-cartpole")
-}
-
-fn robot_pendulum(out: &Path) -> Result<Vec<PathBuf>> {
-    robot_figures(out, "robot-pendulum")
-}
-
-fn robot_acrobot(out: &Path) -> Result<Vec<PathBuf>> {
-    robot_figures(out, "robot-acrobot")
-}
-
-fn robot_reacher(out: &Path) -> Result<Vec<PathBuf>> {
-    robot_figures(out, "robot-reacher")
-}
-
-fn robot_hopper(out: &Path) -> Result<Vec<PathBuf>> {
-    robot_figures(out, "robot-hopper")
-}
-
-/// A robot's curves (`robot_X.svg`), table (`robot_X.md`) and the first evaluation episode of
-/// PPO's seed-1 policy as an animation (`robot_X.gif`).
-fn robot_figures(out: &Path, env_name: &str) -> Result<Vec<PathBuf>> {
-    let task = robots::task(env_name)?;
-    let runs = robots::train_all(&task)?;
-    let stem = env_name.replace('-', "_");
-    let shown = runs
-        .iter()
-        .find(|r| r.algorithm == "ppo" && r.seed == robots::SEEDS[0])
-        .expect("train_all runs PPO on every seed");
-    let id = crate::env::make(env_name)?.id().to_string();
-    let gif = out.join(format!("{stem}.gif"));
-    crate::render::episode_gif(
-        &id,
-        &shown.eval.first_episode_states,
-        crate::render::frame_ms(&id),
-        &gif,
-    )?;
-    Ok(vec![
-        save_figure(
-            out,
-            &format!("{stem}.svg"),
-            &robots::curves_figure(&task, &runs)?,
-        )?,
-        save_text(
-            out,
-            &format!("{stem}.md"),
-            &robots::results_table(&task, &runs),
-        )?,
-        gif,
-    ])
 }
