@@ -159,19 +159,45 @@ fn svg_figure(
     Ok(Figure { svg })
 }
 
-/// The one-panel chart of the line figures: title, labelled axes over `x` × `y`, no grid.
-fn single_panel<'a, DB: DrawingBackend + 'a>(
-    root: &'a DrawingArea<DB, Shift>,
+/// The layout of a chart, in pixels: caption font size, margin, and the widths of the x and y
+/// label areas.
+struct Layout {
+    caption: i32,
+    margin: i32,
+    x_labels: i32,
+    y_labels: i32,
+}
+
+/// A figure that is one chart (learning curves, histograms).
+const WHOLE: Layout = Layout {
+    caption: 20,
+    margin: 12,
+    x_labels: 40,
+    y_labels: 60,
+};
+
+/// One of several side-by-side panels under a shared title.
+const PANEL: Layout = Layout {
+    caption: 16,
+    margin: 10,
+    x_labels: 36,
+    y_labels: 48,
+};
+
+/// A chart on `area`: title, labelled axes over `x` × `y`, no grid.
+fn chart_on<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    layout: &Layout,
     title: &str,
     (x_label, y_label): (&str, &str),
     x: Range<f64>,
     y: Range<f64>,
 ) -> Result<Chart<'a, DB>> {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", layout.caption))
+        .margin(layout.margin)
+        .x_label_area_size(layout.x_labels)
+        .y_label_area_size(layout.y_labels)
         .build_cartesian_2d(x, y)
         .map_err(plot_err)?;
     chart
@@ -214,8 +240,9 @@ pub fn learning_curves(
     let pad = ((y_max - y_min) * 0.05).max(1e-9);
 
     svg_figure((720, 440), |root| {
-        let mut chart = single_panel(
+        let mut chart = chart_on(
             root,
+            &WHOLE,
             title,
             (x_label, y_label),
             x_min..x_max.max(x_min + 1e-9),
@@ -321,8 +348,9 @@ pub fn histograms(
         .collect();
     let top = counts.iter().flatten().cloned().fold(0.0, f64::max) * 1.05;
     svg_figure((720, 440), |root| {
-        let mut chart = single_panel(
+        let mut chart = chart_on(
             root,
+            &WHOLE,
             title,
             (x_label, "density"),
             lo..hi.max(lo + 1e-9),
@@ -376,20 +404,14 @@ pub fn scatter_panels(
     svg_figure((360 * panels.len() as u32, 400), |root| {
         let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
         for (area, (panel_title, sets)) in root.split_evenly((1, panels.len())).iter().zip(panels) {
-            let mut chart = ChartBuilder::on(area)
-                .caption(panel_title, ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(36)
-                .y_label_area_size(48)
-                .build_cartesian_2d((x_min - xp)..(x_max + xp), (y_min - yp)..(y_max + yp))
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc(x_label)
-                .y_desc(y_label)
-                .light_line_style(WHITE.mix(0.0))
-                .draw()
-                .map_err(plot_err)?;
+            let mut chart = chart_on(
+                area,
+                &PANEL,
+                panel_title,
+                (x_label, y_label),
+                (x_min - xp)..(x_max + xp),
+                (y_min - yp)..(y_max + yp),
+            )?;
             for (k, (label, pts)) in sets.iter().enumerate() {
                 let color = PALETTE[k % PALETTE.len()];
                 chart
