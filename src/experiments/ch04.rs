@@ -13,8 +13,9 @@ use crate::env::tabular::Featurized;
 use crate::env::TimeLimit;
 use crate::error::Result;
 use crate::exact::policy_evaluation;
-use crate::experiments::ch02::{random_layered_mdp, random_tabular_policy, summarize};
-use crate::experiments::common::{save_figure, save_text};
+use crate::experiments::common::{
+    random_layered_mdp, random_tabular_policy, save_figure, save_text, summarize,
+};
 use crate::pg::estimators::{gradient_from_weights, Estimator};
 use crate::pg::exact_gradient::{policy_gradient_exact, policy_table};
 use crate::pg::gae::episode_advantages;

@@ -19,12 +19,11 @@ pub use corridor::{
     corridor_figure, corridor_initial_policy, corridor_runs, corridor_table, corridor_value_curve,
     corridor_value_figure, make_short_corridor, CorridorLearner, FIGURE_13_1, FIGURE_13_2,
 };
-pub use finite_mdp::{
-    make_variance_finite_mdp, measure_finite_mdp, random_layered_mdp, random_tabular_policy,
-    FiniteMdpMeasurement,
-};
-pub use sampling::{
-    fitted_baseline, projection_figure, sample_estimates, stats_table, summarize, EstimatorStats,
+pub use finite_mdp::{make_variance_finite_mdp, measure_finite_mdp, FiniteMdpMeasurement};
+pub use sampling::{fitted_baseline, projection_figure, sample_estimates, stats_table};
+// The finite-MDP test bed, shared with chapter 4, lives in `common`; it is this chapter's too.
+pub use crate::experiments::common::{
+    random_layered_mdp, random_tabular_policy, summarize, EstimatorStats,
 };
 
 /// The estimators the chapter compares, in its order.
