@@ -259,6 +259,7 @@ fn batch_advantages_bootstrap_the_truncated_episode_inside_a_batch() {
             final_obs,
             terminated,
             truncated,
+            states: Vec::new(),
         }
     };
     let batch = EpisodeBatch {

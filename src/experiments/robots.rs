@@ -17,7 +17,8 @@ use crate::pg::ppo::{self, PpoConfig, TrainedPolicy};
 use crate::pg::reinforce::{Reinforce, ReinforceConfig};
 use crate::plot::{learning_curves, Curve, Figure};
 use crate::presets;
-use crate::rollout::Evaluation;
+use crate::rollout::{evaluate_actor, Evaluation};
+use crate::stats::{mean, mean_opt};
 
 /// The training seeds of every robot and algorithm.
 pub const SEEDS: [u64; 3] = [1, 2, 3];
@@ -205,8 +206,9 @@ fn finish(
 /// Scores an evaluation against the task's target.
 pub fn score(task: &RobotTask, eval: &Evaluation) -> Result<Score> {
     let n = eval.returns.len() as f64;
-    let mean_return = eval.returns.iter().sum::<f64>() / n;
-    let mean_length = eval.lengths.iter().sum::<usize>() as f64 / n;
+    let mean_return = mean(&eval.returns);
+    let lengths: Vec<f64> = eval.lengths.iter().map(|&l| l as f64).collect();
+    let mean_length = mean(&lengths);
     let (measure, met) = match task.target {
         Target::MeanReturn(r) => {
             let limit = env::make(task.env)?
@@ -239,7 +241,7 @@ pub fn score(task: &RobotTask, eval: &Evaluation) -> Result<Score> {
         Target::StaysUp(fraction) => {
             let limit = env::make(task.env)?.max_episode_steps().unwrap_or(1) as f64;
             // The state starts with the torso's x, which every reset puts within ±5 mm of 0.
-            let forward = eval.final_states.iter().map(|s| s[0]).sum::<f64>() / n;
+            let forward = mean(&eval.final_states.iter().map(|s| s[0]).collect::<Vec<_>>());
             (forward, mean_length >= fraction * limit && forward > 0.0)
         }
     };
@@ -266,13 +268,15 @@ fn wrap_angle(theta: f64) -> f64 {
 /// these are.
 pub fn mean_final_distance(final_states: &[Vec<f64>]) -> Result<f64> {
     let mut arm = RapierReacher::new();
-    let mut total = 0.0;
-    for s in final_states {
-        arm.set_state(s)?;
-        let (tip, target) = (arm.fingertip(), arm.target());
-        total += (tip[0] - target[0]).hypot(tip[1] - target[1]);
-    }
-    Ok(total / final_states.len() as f64)
+    let distances = final_states
+        .iter()
+        .map(|s| {
+            arm.set_state(s)?;
+            let (tip, target) = (arm.fingertip(), arm.target());
+            Ok((tip[0] - target[0]).hypot(tip[1] - target[1]))
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    Ok(mean(&distances))
 }
 
 /// The reacher's mean final distance under uniformly random actions over the evaluation
@@ -280,22 +284,13 @@ pub fn mean_final_distance(final_states: &[Vec<f64>]) -> Result<f64> {
 pub fn random_reacher_distance() -> Result<f64> {
     let mut env = env::make("robot-reacher")?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(EVAL_SEED);
-    let mut finals = Vec::with_capacity(EVAL_EPISODES);
-    for i in 0..EVAL_EPISODES {
-        env.reset(Some(EVAL_SEED + i as u64));
-        loop {
-            let a = env::Action::Continuous(vec![
-                rng.random_range(-1.0..=1.0),
-                rng.random_range(-1.0..=1.0),
-            ]);
-            let step = env.step(&a)?;
-            if step.terminated || step.truncated {
-                break;
-            }
-        }
-        finals.push(env.state());
-    }
-    mean_final_distance(&finals)
+    // Each torque uniform on [−1, 1]: the action's log-density is −log 4.
+    let mut random = |_: &[f64]| {
+        let torques = vec![rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)];
+        (env::Action::Continuous(torques), -(4.0f64).ln())
+    };
+    let eval = evaluate_actor(env.as_mut(), &mut random, EVAL_EPISODES, EVAL_SEED)?;
+    mean_final_distance(&eval.final_states)
 }
 
 /// Every run of one robot: both algorithms × [`SEEDS`], in parallel.
@@ -385,5 +380,5 @@ fn final_mean(ys: &[f64]) -> f64 {
         .take(5)
         .copied()
         .collect();
-    last.iter().sum::<f64>() / last.len().max(1) as f64
+    mean_opt(&last).unwrap_or(0.0)
 }

@@ -32,6 +32,7 @@ use crate::error::{check_at_least, check_positive, Error, Result};
 use crate::nn::{Activation, Mlp};
 use crate::optim::Adam;
 use crate::policy::MlpPolicy;
+use crate::rollout::{run_episode, PolicyActor, States, Trajectory};
 use crate::Rng;
 
 // ANCHOR: transitions
@@ -79,6 +80,28 @@ impl Transitions {
         self.rewards.extend_from_slice(&other.rewards);
         self.next_obs.extend_from_slice(&other.next_obs);
         self.states.extend_from_slice(&other.states);
+    }
+
+    /// Appends every step of a trajectory played with [`States::Record`]: `(s_t, a_t, r_t,
+    /// s_{t+1})` with the action clipped into `space` and the env's state `x_t` at `s_t`.
+    pub fn push_episode(&mut self, episode: &Trajectory, space: &Space) -> Result<()> {
+        if episode.states.len() != episode.len() + 1 {
+            return Err(Error::invalid(
+                "trajectory states",
+                format!(
+                    "{} states for {} steps",
+                    episode.states.len(),
+                    episode.len()
+                ),
+                "must hold one state per step and the final one (play it with States::Record)",
+            ));
+        }
+        for (t, next) in episode.next_obs().enumerate() {
+            let action = clipped_action(&episode.actions[t], space);
+            let (obs, reward, state) = (&episode.obs[t], episode.rewards[t], &episode.states[t]);
+            self.push(obs, &action, reward, next, state);
+        }
+        Ok(())
     }
 
     /// The first `n` transitions.
@@ -147,8 +170,9 @@ pub fn clipped_action(action: &Action, space: &Space) -> Vec<f64> {
     }
 }
 
-/// Plays `episodes` real episodes with `policy` (episode `i` from `reset(seed + i)`) and
-/// records every transition, with actions sampled from `rng`.
+/// Plays `episodes` real episodes with `policy` (episode `i` from `reset(seed + i)`, actions
+/// `a ~ π(·|s)` drawn from `rng`) and records every transition; returns them with each episode's
+/// undiscounted return.
 pub fn record_transitions(
     env: &mut dyn Env,
     policy: &MlpPolicy,
@@ -160,27 +184,11 @@ pub fn record_transitions(
     let mut returns = Vec::with_capacity(episodes);
     let space = env.action_space();
     for i in 0..episodes {
-        let mut obs = env.reset(Some(seed.wrapping_add(i as u64)));
-        let mut next = vec![0.0; obs.len()];
-        let mut total = 0.0;
-        loop {
-            let state = env.state();
-            let (action, _) = policy.act(&obs, rng);
-            let out = env.step_into(&action, &mut next)?;
-            data.push(
-                &obs,
-                &clipped_action(&action, &space),
-                out.reward,
-                &next,
-                &state,
-            );
-            total += out.reward;
-            std::mem::swap(&mut obs, &mut next);
-            if out.done() {
-                break;
-            }
-        }
-        returns.push(total);
+        let mut actor = PolicyActor::new(policy, rng);
+        let seed = Some(seed.wrapping_add(i as u64));
+        let episode = run_episode(env, seed, &mut actor, States::Record)?;
+        data.push_episode(&episode, &space)?;
+        returns.push(episode.total_reward());
     }
     Ok((data, returns))
 }

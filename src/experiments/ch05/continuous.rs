@@ -18,7 +18,7 @@ use crate::mbrl::env_model::{
 };
 use crate::pg::reinforce::Reinforce;
 use crate::plot::{learning_curves, Curve, Figure};
-use crate::rollout::evaluate;
+use crate::rollout::{evaluate, run_episode, PolicyActor, States};
 use crate::stats::{mean, mean_se};
 
 /// The learners compared at equal real samples, in the figure's order.
@@ -352,15 +352,11 @@ fn imagined_states(
     (0..rollouts)
         .map(|i| {
             let s = seed.wrapping_mul(7919).wrapping_add(i as u64);
-            let mut obs = env.reset(Some(s));
             let mut rng = crate::seeded(s);
-            let mut out = Vec::with_capacity(k);
-            for _ in 0..k {
-                let (a, _) = policy.act(&obs, &mut rng);
-                env.step_into(&a, &mut obs)?;
-                out.push(angle_velocity(&obs));
-            }
-            Ok(out)
+            // The model env truncates after `k` steps, so each episode is one rollout.
+            let mut actor = PolicyActor::new(policy, &mut rng);
+            let episode = run_episode(&mut env, Some(s), &mut actor, States::Skip)?;
+            Ok(episode.next_obs().map(angle_velocity).collect())
         })
         .collect()
 }
