@@ -156,3 +156,46 @@ pub fn check_at_least(field: &str, value: usize, min: usize) -> Result<()> {
         ))
     }
 }
+
+/// Parses one of a fixed set of named choices: the `c` of `all` with `name_of(c) == name` (`_`
+/// read as `-`, so serde's `snake_case` spellings are accepted too), else an
+/// [`Error::Invalid`] naming `field`, the value and every allowed name.
+pub fn parse_choice<T: Copy>(
+    field: &str,
+    name: &str,
+    all: &[T],
+    name_of: fn(T) -> &'static str,
+) -> Result<T> {
+    let wanted = name.replace('_', "-");
+    all.iter()
+        .copied()
+        .find(|&c| name_of(c) == wanted)
+        .ok_or_else(|| {
+            let names: Vec<&str> = all.iter().map(|&c| name_of(c)).collect();
+            Error::invalid(field, name, format!("must be one of {}", names.join(", ")))
+        })
+}
+
+/// `Display` and `FromStr` for a choice enum that has `const ALL: [Self; N]` and
+/// `fn name(self) -> &'static str`: `Display` writes the name and `FromStr` reads it back
+/// ([`parse_choice`], the error naming `$field`), so the two can never disagree.
+macro_rules! named_choice {
+    ($ty:ty, $field:literal) => {
+        impl std::fmt::Display for $ty {
+            /// The choice's name.
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl std::str::FromStr for $ty {
+            type Err = $crate::error::Error;
+
+            /// Parses a choice's name (`_` read as `-`).
+            fn from_str(name: &str) -> $crate::error::Result<Self> {
+                $crate::error::parse_choice($field, name, &<$ty>::ALL, <$ty>::name)
+            }
+        }
+    };
+}
+pub(crate) use named_choice;

@@ -738,3 +738,28 @@ fn continuous_dyna_rejects_bad_settings() {
     assert!("gp".parse::<DynaModel>().is_err());
     assert_eq!("true".parse::<DynaModel>().unwrap(), DynaModel::True);
 }
+
+#[test]
+fn every_choice_reads_back_its_name_and_a_wrong_name_lists_the_choices() {
+    fn round_trip<T>(all: &[T], field: &str)
+    where
+        T: std::fmt::Display + std::str::FromStr<Err = rlbook::Error> + PartialEq + std::fmt::Debug,
+    {
+        let names: Vec<String> = all.iter().map(T::to_string).collect();
+        for (choice, name) in all.iter().zip(&names) {
+            assert_eq!(&name.parse::<T>().unwrap(), choice);
+        }
+        let msg = "nonsense".parse::<T>().unwrap_err().to_string();
+        let expected = format!("{field} = nonsense: must be one of {}", names.join(", "));
+        assert!(msg.contains(&expected), "{msg}");
+    }
+    round_trip(&ModelKind::ALL, "model");
+    round_trip(&DynaModel::ALL, "model");
+    round_trip(&RewardSource::ALL, "reward");
+    round_trip(&rlbook::pg::estimators::Estimator::ALL, "estimator");
+    // serde's snake_case spelling reads as the kebab-case name.
+    assert_eq!(
+        "last_seen".parse::<ModelKind>().unwrap(),
+        ModelKind::LastSeen
+    );
+}

@@ -215,34 +215,20 @@ pub enum ModelKind {
     LastSeen,
 }
 
-impl std::fmt::Display for ModelKind {
-    /// `mle` or `last-seen`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            ModelKind::Mle => "mle",
-            ModelKind::LastSeen => "last-seen",
-        })
-    }
-}
-
-impl std::str::FromStr for ModelKind {
-    type Err = Error;
-
-    /// Parses `mle` or `last-seen`.
-    fn from_str(name: &str) -> Result<Self> {
-        match name {
-            "mle" => Ok(ModelKind::Mle),
-            "last-seen" | "last_seen" => Ok(ModelKind::LastSeen),
-            other => Err(Error::invalid(
-                "model",
-                other,
-                "must be one of mle, last-seen",
-            )),
-        }
-    }
-}
+crate::error::named_choice!(ModelKind, "model");
 
 impl ModelKind {
+    /// Both kinds.
+    pub const ALL: [ModelKind; 2] = [ModelKind::Mle, ModelKind::LastSeen];
+
+    /// `mle` or `last-seen`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Mle => "mle",
+            ModelKind::LastSeen => "last-seen",
+        }
+    }
+
     /// An empty model of this kind.
     pub fn build(self, n_states: usize, n_actions: usize) -> Box<dyn TabularModel> {
         match self {

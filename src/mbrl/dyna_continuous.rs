@@ -45,6 +45,13 @@ pub enum DynaModel {
 }
 
 impl DynaModel {
+    /// Every choice, as the command line lists them.
+    pub const ALL: [DynaModel; 3] = [
+        DynaModel::Learned(ModelClass::Linear),
+        DynaModel::Learned(ModelClass::Mlp),
+        DynaModel::True,
+    ];
+
     /// `linear`, `mlp` or `true`.
     pub fn name(self) -> &'static str {
         match self {
@@ -54,36 +61,13 @@ impl DynaModel {
     }
 }
 
-impl std::fmt::Display for DynaModel {
-    /// [`DynaModel::name`].
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for DynaModel {
-    type Err = Error;
-
-    /// Parses `linear`, `mlp` or `true`.
-    fn from_str(name: &str) -> Result<Self> {
-        match name {
-            "linear" => Ok(DynaModel::Learned(ModelClass::Linear)),
-            "mlp" => Ok(DynaModel::Learned(ModelClass::Mlp)),
-            "true" => Ok(DynaModel::True),
-            _ => Err(Error::invalid("model", name, "must be linear, mlp or true")),
-        }
-    }
-}
+crate::error::named_choice!(DynaModel, "model");
 
 /// On the command line the model is one flat choice: `linear`, `mlp` or `true`.
 #[cfg(feature = "cli")]
 impl clap::ValueEnum for DynaModel {
     fn value_variants<'a>() -> &'a [Self] {
-        &[
-            DynaModel::Learned(ModelClass::Linear),
-            DynaModel::Learned(ModelClass::Mlp),
-            DynaModel::True,
-        ]
+        &Self::ALL
     }
 
     fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {

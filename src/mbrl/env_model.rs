@@ -524,6 +524,9 @@ pub enum RewardSource {
 }
 
 impl RewardSource {
+    /// Both sources.
+    pub const ALL: [RewardSource; 2] = [RewardSource::Model, RewardSource::Known];
+
     /// `model` or `known`.
     pub fn name(self) -> &'static str {
         match self {
@@ -533,25 +536,7 @@ impl RewardSource {
     }
 }
 
-impl std::fmt::Display for RewardSource {
-    /// [`RewardSource::name`].
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for RewardSource {
-    type Err = Error;
-
-    /// Parses `model` or `known`.
-    fn from_str(name: &str) -> Result<Self> {
-        match name {
-            "model" => Ok(RewardSource::Model),
-            "known" => Ok(RewardSource::Known),
-            other => Err(Error::invalid("reward", other, "must be known or model")),
-        }
-    }
-}
+crate::error::named_choice!(RewardSource, "reward");
 
 /// What an imagined rollout steps: a learned model, or the true simulator restarted at the
 /// visited state (the "perfect model").

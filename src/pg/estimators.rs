@@ -93,31 +93,7 @@ impl Estimator {
     }
 }
 
-impl std::fmt::Display for Estimator {
-    /// [`Estimator::name`].
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Estimator {
-    type Err = Error;
-
-    /// Parses an [`Estimator::name`].
-    fn from_str(name: &str) -> Result<Self> {
-        Estimator::ALL
-            .into_iter()
-            .find(|e| e.name() == name)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Estimator::ALL.iter().map(|e| e.name()).collect();
-                Error::invalid(
-                    "estimator",
-                    name,
-                    format!("must be one of {}", names.join(", ")),
-                )
-            })
-    }
-}
+crate::error::named_choice!(Estimator, "estimator");
 
 // ANCHOR: returns_to_go
 /// The tails of the discounted return, `Σ_{t' ≥ t} γ^{t'} r_{t'}` for every `t` (computed
