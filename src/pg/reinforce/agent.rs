@@ -1,242 +1,27 @@
-//! REINFORCE (Williams 1992): the lecture's vanilla Monte-Carlo policy gradient.
-//!
-//! The log-derivative trick turns the gradient of the expected return into an expectation that
-//! samples can estimate:
-//!
-//! ```text
-//! ∇_θ J(θ) = ∇_θ ∫ p_θ(τ) R(τ) dτ = ∫ p_θ(τ) ∇_θ log p_θ(τ) R(τ) dτ
-//!          = E_τ[ Σ_t ∇_θ log π_θ(a_t|s_t) · R(τ) ]
-//!          ≈ (1/N) Σ_{i=1}^{N} Σ_t ∇_θ log π_θ(a_{i,t}|s_{i,t}) · R(τ_i)
-//! ```
-//!
-//! (the dynamics' terms of `log p_θ(τ)` do not depend on θ and drop out). Every `(s, a)` of a
-//! trajectory is weighted by the *whole* trajectory's return — the estimator the slides call
-//! the "single sample estimate", which couples all actions together.
-//!
-//! [`Reinforce::update`] reads top to bottom like the slide: sample N trajectories with π_θ, form
-//! the estimate, take an ascent step θ ← θ + α ĝ (here with Adam); [`train`] repeats it.
-//! A [`Reinforce`] agent can be saved between updates ([`Reinforce::save`]) and resumed
-//! ([`Reinforce::resume`]) with bitwise the same result as an uninterrupted run.
+//! A REINFORCE run: the state a checkpoint holds, the constructors, and the update —
+//! collect N episodes, weight every step, estimate `ĝ`, step, refit the baseline.
 
 use std::path::Path;
 use std::time::Instant;
 
-use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use super::config::{IterationLog, ReinforceConfig, ReinforceRun, UpdateRule};
+use super::estimate::{mean_entropy, surrogate_loss};
 use crate::checkpoint;
 use crate::env::{self, Env};
-use crate::error::{check_at_least, check_in_range, check_positive, Error, Result};
+use crate::error::{Error, Result};
 use crate::nn::Activation;
-use crate::optim::{Optimizer, OptimizerKind};
-use crate::pg::estimators::{
-    batch_weights, gradient_from_weights, reward_to_go, total_return_weights, Estimator,
-};
+use crate::optim::Optimizer;
+use crate::pg::estimators::{batch_weights, gradient_from_weights, reward_to_go};
 use crate::pg::gae::batch_advantages;
-use crate::pg::npg::{natural_step, NaturalConfig, StepLog};
-use crate::pg::trpo::{trust_region_step, TrustRegionConfig};
+use crate::pg::npg::{natural_step, StepLog};
+use crate::pg::trpo::trust_region_step;
 use crate::policy::MlpPolicy;
-use crate::rollout::{collect_episodes, first_non_finite, EpisodeBatch};
+use crate::rollout::{collect_episodes, first_non_finite};
+use crate::stats;
 use crate::value::ValueFunction;
-
-/// REINFORCE's settings. [`ReinforceConfig::default`] solves CartPole-v1.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ReinforceConfig {
-    /// Env name for [`crate::env::make`].
-    pub env: String,
-    /// Seed for the policy's initialisation, the action sampling and the env's reset stream.
-    pub seed: u64,
-    /// Number of updates.
-    pub iterations: usize,
-    /// Optional budget of environment steps: training stops once it is used up.
-    pub max_env_steps: Option<usize>,
-    /// Trajectories `N` per update.
-    pub episodes_per_batch: usize,
-    /// The weight of each score: the whole return (chapter 1) or a variance-reduced one
-    /// (chapter 2).
-    pub estimator: Estimator,
-    /// How the policy moves given `ĝ`: a first-order optimizer step (chapters 1–2), the natural
-    /// gradient or TRPO's trust-region step (chapter 3).
-    pub update: UpdateRule,
-    /// The policy's optimizer (for [`UpdateRule::Gradient`]).
-    pub optimizer: OptimizerKind,
-    /// The policy's step size `α`.
-    pub learning_rate: f64,
-    /// Adam's `ε`.
-    pub adam_eps: f64,
-    /// Discount `γ` of the return `R(τ) = Σ γᵗ r_t` (1 for the plain sum of rewards).
-    pub gamma: f64,
-    /// Hidden-layer widths of the policy MLP.
-    pub hidden: Vec<usize>,
-    /// Hidden-layer widths of the value baseline `V_φ` (empty: linear, `V(s) = wᵀs`).
-    pub value_hidden: Vec<usize>,
-    /// The value baseline's step size.
-    pub value_learning_rate: f64,
-    /// Regression steps on `V_φ` after each update (its optimizer is the policy's kind).
-    pub value_iterations: usize,
-    /// GAE's λ for the [`Estimator::Advantage`] weights (chapter 4): `None` keeps the
-    /// Monte-Carlo advantage `G_t − V(s_t)`; `Some(λ)` uses GAE(γ, λ), which also bootstraps
-    /// truncated episodes from `V(final observation)`.
-    #[serde(default)]
-    pub gae_lambda: Option<f64>,
-}
-
-/// How the shared loop turns `ĝ` into a step.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum UpdateRule {
-    /// `θ ← θ + α ĝ` by the configured first-order optimizer (REINFORCE).
-    Gradient,
-    /// `θ ← θ + α F⁻¹ĝ` (the natural policy gradient).
-    Natural(NaturalConfig),
-    /// TRPO's conjugate-gradient step with a backtracking line search on the surrogate and KL.
-    TrustRegion(TrustRegionConfig),
-}
-
-impl UpdateRule {
-    /// The algorithm's name: `reinforce`, `npg` or `trpo`.
-    pub fn algorithm(&self) -> &'static str {
-        match self {
-            UpdateRule::Gradient => "reinforce",
-            UpdateRule::Natural(_) => "npg",
-            UpdateRule::TrustRegion(_) => "trpo",
-        }
-    }
-}
-
-// ANCHOR: config_default
-impl Default for ReinforceConfig {
-    fn default() -> Self {
-        ReinforceConfig {
-            env: "cartpole".to_string(),
-            seed: 1,
-            iterations: 60,
-            max_env_steps: None,
-            episodes_per_batch: 20,
-            estimator: Estimator::TotalReturn,
-            update: UpdateRule::Gradient,
-            optimizer: OptimizerKind::Adam,
-            learning_rate: 0.01,
-            adam_eps: 1e-8,
-            gamma: 1.0,
-            hidden: vec![32],
-            value_hidden: vec![32],
-            value_learning_rate: 0.01,
-            value_iterations: 5,
-            gae_lambda: None,
-        }
-    }
-}
-// ANCHOR_END: config_default
-
-impl ReinforceConfig {
-    /// Checks every field; the error names the field, the value and what is allowed.
-    pub fn validate(&self) -> Result<()> {
-        check_at_least("iterations", self.iterations, 1)?;
-        check_at_least("episodes_per_batch", self.episodes_per_batch, 1)?;
-        if let Some(steps) = self.max_env_steps {
-            check_at_least("steps", steps, 1)?;
-        }
-        check_positive("learning_rate", self.learning_rate)?;
-        check_positive("adam_eps", self.adam_eps)?;
-        check_in_range("gamma", self.gamma, 0.0, 1.0)?;
-        for (name, widths) in [
-            ("hidden", &self.hidden),
-            ("value_hidden", &self.value_hidden),
-        ] {
-            if let Some(i) = widths.iter().position(|&h| h == 0) {
-                return Err(Error::invalid(
-                    format!("{name}[{i}]"),
-                    0,
-                    "must be at least 1",
-                ));
-            }
-        }
-        match &self.update {
-            UpdateRule::Gradient => {}
-            UpdateRule::Natural(c) => c.validate()?,
-            UpdateRule::TrustRegion(c) => c.validate()?,
-        }
-        if let Some(lambda) = self.gae_lambda {
-            check_in_range("gae_lambda", lambda, 0.0, 1.0)?;
-            if self.estimator != Estimator::Advantage {
-                return Err(Error::invalid(
-                    "gae_lambda",
-                    lambda,
-                    format!(
-                        "only applies to the advantage estimator, not {}",
-                        self.estimator.name()
-                    ),
-                ));
-            }
-        }
-        if self.estimator.needs_value() {
-            check_positive("value_learning_rate", self.value_learning_rate)?;
-            check_at_least("value_iterations", self.value_iterations, 1)?;
-        }
-        Ok(())
-    }
-}
-
-/// What one update logs.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct IterationLog {
-    /// Update index, from 0.
-    pub iteration: usize,
-    /// Environment steps taken so far, this batch included.
-    pub env_steps: usize,
-    /// Mean undiscounted return of the batch's episodes.
-    pub mean_return: f64,
-    /// Mean episode length of the batch.
-    pub mean_length: f64,
-    /// `‖ĝ‖₂` of the policy-gradient estimate.
-    pub grad_norm: f64,
-    /// Mean policy entropy over the batch's states.
-    pub entropy: f64,
-    /// The surrogate loss `−(1/N) Σ_i Σ_t w_{i,t} log π_θ(a_t|s_t)` whose gradient is `−ĝ`.
-    pub loss: f64,
-    /// Mean squared error of the value baseline on this batch before it was refitted (`None`
-    /// without a value baseline).
-    pub value_mse: Option<f64>,
-    /// What a natural or trust-region step measured (KL, surrogate gain, backtracks, CG).
-    #[serde(flatten)]
-    pub step: StepLog,
-    /// Seconds since training started.
-    pub wall_s: f64,
-}
-
-/// A finished run: the trained policy and one log row per update.
-#[derive(Debug, Clone)]
-pub struct ReinforceRun {
-    /// The final policy.
-    pub policy: MlpPolicy,
-    /// One row per update.
-    pub logs: Vec<IterationLog>,
-    /// The configuration that produced it.
-    pub config: ReinforceConfig,
-}
-
-// ANCHOR: reinforce_gradient
-/// The vanilla REINFORCE estimate `ĝ = (1/N) Σ_i Σ_t ∇_θ log π_θ(a_{i,t}|s_{i,t}) · R(τ_i)`:
-/// every step of trajectory `i` is weighted by that trajectory's whole return.
-pub fn reinforce_gradient(policy: &MlpPolicy, batch: &EpisodeBatch, gamma: f64) -> DVector<f64> {
-    gradient_from_weights(policy, batch, &total_return_weights(batch, gamma))
-}
-// ANCHOR_END: reinforce_gradient
-
-/// Mean entropy of `π(·|s)` over the batch's states.
-pub fn mean_entropy(policy: &MlpPolicy, batch: &EpisodeBatch) -> f64 {
-    let dists = policy.dists(&batch.obs_matrix());
-    dists.iter().map(|d| d.entropy()).sum::<f64>() / dists.len().max(1) as f64
-}
-
-/// The surrogate loss `−(1/N) Σ_i Σ_t w_{i,t} log π_θ(a_t|s_t)` at the policy that sampled the
-/// batch (its log-probabilities were recorded while acting); its gradient is `−ĝ`.
-pub fn surrogate_loss(batch: &EpisodeBatch, weights: &[f64]) -> f64 {
-    let log_probs = batch.trajectories.iter().flat_map(|t| t.log_probs.iter());
-    -log_probs.zip(weights).map(|(lp, w)| lp * w).sum::<f64>() / batch.n_episodes() as f64
-}
 
 /// Everything a REINFORCE run carries from one update to the next — what a checkpoint holds.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -247,7 +32,8 @@ pub struct ReinforceState {
     pub policy: MlpPolicy,
     /// The policy optimizer's state (Adam's moments and step count).
     pub optimizer: Optimizer,
-    /// The learned baseline `V_φ` and its optimizer, for [`Estimator::ValueBaseline`].
+    /// The learned baseline `V_φ` and its optimizer, for the estimators that need one
+    /// ([`Estimator::needs_value`](crate::pg::estimators::Estimator::needs_value)).
     pub value: Option<ValueFunction>,
     /// The stream that samples actions.
     pub action_rng: Xoshiro256PlusPlus,
@@ -473,6 +259,7 @@ impl Reinforce {
             iteration,
         };
 
+        // ANCHOR: collect
         // 1. Sample N trajectories τ_i ~ π_θ. (The streams advance on copies, committed only if
         //    the whole update succeeds, so a failed update leaves the run as it was.)
         let mut episode_seeds = s.episode_seeds.clone();
@@ -487,7 +274,9 @@ impl Reinforce {
         if let Some(quantity) = first_non_finite(&batch) {
             return Err(non_finite(quantity));
         }
+        // ANCHOR_END: collect
 
+        // ANCHOR: weights
         // 2. Weight every step (the whole return in chapter 1; reward-to-go or a baseline in
         //    chapter 2) and estimate ∇J(θ) = (1/N) Σ_i Σ_t w_{i,t} ∇log π_θ(a_t|s_t).
         //    With `gae_lambda` the advantages are GAE(γ, λ) (chapter 4).
@@ -501,6 +290,8 @@ impl Reinforce {
                 s.value.as_ref(),
             )?,
         };
+        // ANCHOR_END: weights
+        // ANCHOR: gradient
         let grad = gradient_from_weights(&s.policy, &batch, &weights);
         let loss = surrogate_loss(&batch, &weights);
         if !loss.is_finite() {
@@ -509,7 +300,9 @@ impl Reinforce {
         if grad.iter().any(|g| !g.is_finite()) {
             return Err(non_finite("policy gradient"));
         }
+        // ANCHOR_END: gradient
 
+        // ANCHOR: step
         // 3. Step. Chapter 1: ascend θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
         //    Chapter 3: the natural gradient θ + α F⁻¹ĝ, or TRPO's trust-region step.
         let mut optimizer = s.optimizer.clone();
@@ -525,7 +318,9 @@ impl Reinforce {
         if theta.iter().any(|p| !p.is_finite()) {
             return Err(non_finite("parameter"));
         }
+        // ANCHOR_END: step
 
+        // ANCHOR: refit
         // 4. Refit the baseline on this batch's rewards-to-go, after it was used: the weights
         //    above come from V_φ fitted on earlier batches only, which keeps ĝ unbiased.
         let mut value = s.value.clone();
@@ -541,7 +336,10 @@ impl Reinforce {
                 return Err(non_finite("value parameter"));
             }
         }
+        // ANCHOR_END: refit
 
+        // ANCHOR: commit
+        // Everything succeeded: commit the new parameters and the advanced streams, and log.
         let entropy = mean_entropy(&s.policy, &batch);
         s.policy.set_params(&theta)?;
         s.optimizer = optimizer;
@@ -554,7 +352,7 @@ impl Reinforce {
         let log = IterationLog {
             iteration,
             env_steps: s.env_steps,
-            mean_return: returns.iter().sum::<f64>() / returns.len() as f64,
+            mean_return: stats::mean(&returns),
             mean_length: batch.n_steps() as f64 / batch.n_episodes() as f64,
             grad_norm: grad.norm(),
             entropy,
@@ -565,6 +363,7 @@ impl Reinforce {
         };
         s.logs.push(log);
         Ok(s.logs.last().expect("just pushed"))
+        // ANCHOR_END: commit
     }
 }
 
