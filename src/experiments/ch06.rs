@@ -51,6 +51,7 @@ pub struct Score {
     pub greedy_return: f64,
 }
 
+// ANCHOR: chain_trial
 /// Scores one method on `per_pair` sampled transitions per pair, drawn from `seed`.
 pub fn chain_trial(
     mdp: &FiniteMdp,
@@ -70,6 +71,7 @@ pub fn chain_trial(
         greedy_return,
     })
 }
+// ANCHOR_END: chain_trial
 
 /// One cell of a sweep: a class, a method, a sample size and its trials.
 #[derive(Debug, Clone)]
@@ -251,6 +253,8 @@ impl LinearSystem {
         self.gains.len()
     }
 
+    // ANCHOR_END: linear_system
+    // ANCHOR: linear_system_data
     /// `n` transitions `(X_i, X'_i)` drawn from `rng`.
     pub fn sample(&self, n: usize, rng: &mut Rng) -> ContinuousData {
         let d = self.dim();
@@ -301,7 +305,7 @@ impl LinearSystem {
         Ok((sq + (beta_hat - beta).powi(2)).sqrt())
     }
 }
-// ANCHOR_END: linear_system
+// ANCHOR_END: linear_system_data
 
 /// The Gaussian classes: `("per-dimension", matched)` and `("shared", mismatched)`.
 pub fn gaussian_classes(dim: usize) -> Vec<(&'static str, LinearGaussianClass)> {

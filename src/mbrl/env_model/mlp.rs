@@ -105,6 +105,8 @@ impl MlpModel {
         })
     }
 
+    // ANCHOR_END: mlp_model
+    // ANCHOR: mlp_model_fit
     /// `config.steps_per_fit` Adam steps on minibatches of `data`; returns the mean over those
     /// steps of the minibatch loss `(1/|B|) Σ_i Σ_j (standardised residual)²`.
     pub fn fit(&mut self, data: &Transitions) -> Result<f64> {
@@ -151,6 +153,8 @@ impl MlpModel {
         Ok(total / self.config.steps_per_fit as f64)
     }
 
+    // ANCHOR_END: mlp_model_fit
+    // ANCHOR: mlp_model_predict
     fn standardise_inputs(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         DMatrix::from_fn(x.nrows(), x.ncols(), |k, i| {
             (x[(k, i)] - self.x_mean[k]) / self.x_std[k]
@@ -169,4 +173,4 @@ impl MlpModel {
         DVector::from_fn(f.len(), |k, _| self.y_mean[k] + self.y_std[k] * f[k])
     }
 }
-// ANCHOR_END: mlp_model
+// ANCHOR_END: mlp_model_predict

@@ -131,6 +131,9 @@ impl ModelEnv {
     }
 }
 
+// ANCHOR_END: model_env
+
+// ANCHOR: model_env_step
 impl Env for ModelEnv {
     fn id(&self) -> &str {
         match self.world {
@@ -194,6 +197,7 @@ impl Env for ModelEnv {
             truncated,
         })
     }
+    // ANCHOR_END: model_env_step
 
     /// The model's state is its current observation.
     fn state(&self) -> Vec<f64> {
@@ -225,4 +229,3 @@ impl Env for ModelEnv {
         Some(self.horizon)
     }
 }
-// ANCHOR_END: model_env

@@ -246,6 +246,7 @@ impl Reinforce {
     }
 
     // ANCHOR: train
+    // ANCHOR: train_sample
     /// One update: sample N trajectories, estimate ∇J(θ), take one ascent step.
     ///
     /// Stops with [`Error::NonFinite`] naming the first quantity (observation, reward, loss,
@@ -259,7 +260,6 @@ impl Reinforce {
             iteration,
         };
 
-        // ANCHOR: collect
         // 1. Sample N trajectories τ_i ~ π_θ. (The streams advance on copies, committed only if
         //    the whole update succeeds, so a failed update leaves the run as it was.)
         let mut episode_seeds = s.episode_seeds.clone();
@@ -274,9 +274,9 @@ impl Reinforce {
         if let Some(quantity) = first_non_finite(&batch) {
             return Err(non_finite(quantity));
         }
-        // ANCHOR_END: collect
 
-        // ANCHOR: weights
+        // ANCHOR_END: train_sample
+        // ANCHOR: train_estimate
         // 2. Weight every step (the whole return in chapter 1; reward-to-go or a baseline in
         //    chapter 2) and estimate ∇J(θ) = (1/N) Σ_i Σ_t w_{i,t} ∇log π_θ(a_t|s_t).
         //    With `gae_lambda` the advantages are GAE(γ, λ) (chapter 4).
@@ -290,8 +290,6 @@ impl Reinforce {
                 s.value.as_ref(),
             )?,
         };
-        // ANCHOR_END: weights
-        // ANCHOR: gradient
         let grad = gradient_from_weights(&s.policy, &batch, &weights);
         let loss = surrogate_loss(&batch, &weights);
         if !loss.is_finite() {
@@ -300,9 +298,9 @@ impl Reinforce {
         if grad.iter().any(|g| !g.is_finite()) {
             return Err(non_finite("policy gradient"));
         }
-        // ANCHOR_END: gradient
 
-        // ANCHOR: step
+        // ANCHOR_END: train_estimate
+        // ANCHOR: train_step
         // 3. Step. Chapter 1: ascend θ ← θ + α ĝ (the optimizer minimizes, so it is handed −ĝ).
         //    Chapter 3: the natural gradient θ + α F⁻¹ĝ, or TRPO's trust-region step.
         let mut optimizer = s.optimizer.clone();
@@ -318,9 +316,9 @@ impl Reinforce {
         if theta.iter().any(|p| !p.is_finite()) {
             return Err(non_finite("parameter"));
         }
-        // ANCHOR_END: step
 
-        // ANCHOR: refit
+        // ANCHOR_END: train_step
+        // ANCHOR: train_refit
         // 4. Refit the baseline on this batch's rewards-to-go, after it was used: the weights
         //    above come from V_φ fitted on earlier batches only, which keeps ĝ unbiased.
         let mut value = s.value.clone();
@@ -336,9 +334,9 @@ impl Reinforce {
                 return Err(non_finite("value parameter"));
             }
         }
-        // ANCHOR_END: refit
 
-        // ANCHOR: commit
+        // ANCHOR_END: train_refit
+        // ANCHOR: train_commit
         // Everything succeeded: commit the new parameters and the advanced streams, and log.
         let entropy = mean_entropy(&s.policy, &batch);
         s.policy.set_params(&theta)?;
@@ -363,10 +361,12 @@ impl Reinforce {
         };
         s.logs.push(log);
         Ok(s.logs.last().expect("just pushed"))
-        // ANCHOR_END: commit
     }
 }
 
+// ANCHOR_END: train_commit
+
+// ANCHOR: train_driver
 /// Trains a fresh policy with `config`, calling `on_iteration` after every update.
 pub fn train(
     config: &ReinforceConfig,
@@ -378,6 +378,7 @@ pub fn train(
     }
     Ok(agent.into_run())
 }
+// ANCHOR_END: train_driver
 // ANCHOR_END: train
 
 impl Reinforce {
