@@ -413,6 +413,14 @@ impl DynaQ {
         })
     }
 
+    /// The agent with `model` as its learned model in place of the one `config.model` names (e.g.
+    /// a student's maximum-likelihood model). Call it before the first step: it replaces what
+    /// the model has learned so far.
+    pub fn with_model(mut self, model: Box<dyn TabularModel>) -> Self {
+        self.model = model;
+        self
+    }
+
     /// A fresh agent sized for `env`, which must have discrete observations and actions.
     pub fn for_env(config: &DynaConfig, env: &dyn Env) -> Result<Self> {
         match (env.observation_space(), env.action_space()) {

@@ -64,33 +64,66 @@ pub fn itervaml_loss(model: &BlockModel, data: &TransitionCounts, v: &DVector<f6
 // ANCHOR_END: itervaml_loss
 
 // ANCHOR: itervaml
-/// `iterations` steps of IterVAML from `Q_0 = 0` on a finite MDP whose rewards, discount and
-/// terminal states are `mdp`'s (the planner knows `r`; only `P` is learned), with models from
-/// `class` fitted on `data`. Returns every step; the last `q` is `Q_K`.
+/// One IterVAML iteration from `Q_k` on a finite MDP whose rewards, discount and terminal states
+/// are `mdp`'s (the planner knows `r`; only `P` is learned): `V_k = max_a Q_k`, the model of
+/// `class` fitted on `data` for `V_k`, then the backup `Q_{k+1} = r + γ P̂_k V_k`.
+pub fn itervaml_step(
+    mdp: &FiniteMdp,
+    class: &BlockClass,
+    data: &TransitionCounts,
+    q: &DMatrix<f64>,
+) -> Result<IterVamlStep> {
+    // V_k = max_a Q_k.
+    let v = greedy_value(q);
+    // P̂_k = argmin Σ_i |V_k(X'_i) − (P̂ V_k)(X_i, A_i)|²: feature matching with φ = V_k.
+    let phi = DMatrix::from_column_slice(v.len(), 1, v.as_slice());
+    let model = class.fit_feature_mean(data, &phi)?;
+    // Q_{k+1} = r + γ P̂_k V_k.
+    let q = q_from_v(&model.to_mdp(mdp)?, &v)?;
+    Ok(IterVamlStep { model, v, q })
+}
+
+/// The signature of an IterVAML iteration, `(mdp, class, data, Q_k) ↦ (P̂_k, V_k, Q_{k+1})`, as
+/// [`itervaml_step`] (the library's) and [`itervaml_with`] (the loop that takes another) use it.
+pub type IterVamlStepFn =
+    dyn Fn(&FiniteMdp, &BlockClass, &TransitionCounts, &DMatrix<f64>) -> Result<IterVamlStep>;
+
+/// `iterations` steps of IterVAML from `Q_0 = 0`, each made by `step` (the library's is
+/// [`itervaml_step`]). Returns every step; the last `q` is `Q_K`.
+pub fn itervaml_with(
+    mdp: &FiniteMdp,
+    class: &BlockClass,
+    data: &TransitionCounts,
+    iterations: usize,
+    step: &IterVamlStepFn,
+) -> Result<Vec<IterVamlStep>> {
+    crate::error::check_at_least("iterations", iterations, 1)?;
+    let mut q = DMatrix::zeros(mdp.n_states(), mdp.n_actions());
+    let mut steps = Vec::with_capacity(iterations);
+    for _ in 0..iterations {
+        let next = step(mdp, class, data, &q)?;
+        if next.q.shape() != q.shape() {
+            return Err(Error::invalid(
+                "step's q",
+                format!("{}×{}", next.q.nrows(), next.q.ncols()),
+                format!("must be N × A = {}×{}", q.nrows(), q.ncols()),
+            ));
+        }
+        q = next.q.clone();
+        steps.push(next);
+    }
+    Ok(steps)
+}
+
+/// `iterations` steps of IterVAML ([`itervaml_step`]) from `Q_0 = 0` with models from `class`
+/// fitted on `data`. Returns every step; the last `q` is `Q_K`.
 pub fn itervaml(
     mdp: &FiniteMdp,
     class: &BlockClass,
     data: &TransitionCounts,
     iterations: usize,
 ) -> Result<Vec<IterVamlStep>> {
-    crate::error::check_at_least("iterations", iterations, 1)?;
-    let mut q = DMatrix::zeros(mdp.n_states(), mdp.n_actions());
-    let mut steps = Vec::with_capacity(iterations);
-    for _ in 0..iterations {
-        // V_k = max_a Q_k.
-        let v = greedy_value(&q);
-        // P̂_k = argmin Σ_i |V_k(X'_i) − (P̂ V_k)(X_i, A_i)|²: feature matching with φ = V_k.
-        let phi = DMatrix::from_column_slice(v.len(), 1, v.as_slice());
-        let model = class.fit_feature_mean(data, &phi)?;
-        // Q_{k+1} = r + γ P̂_k V_k.
-        q = q_from_v(&model.to_mdp(mdp)?, &v)?;
-        steps.push(IterVamlStep {
-            model,
-            v,
-            q: q.clone(),
-        });
-    }
-    Ok(steps)
+    itervaml_with(mdp, class, data, iterations, &itervaml_step)
 }
 // ANCHOR_END: itervaml
 
@@ -223,13 +256,22 @@ pub struct ChainRunLog {
 
 /// Runs IterVAML on the chain as `config` says and logs every iteration.
 pub fn run_on_chain(config: &ChainRunConfig) -> Result<Vec<ChainRunLog>> {
+    run_on_chain_with(config, &itervaml_step)
+}
+
+/// [`run_on_chain`] with every iteration made by `step` in place of [`itervaml_step`] (a
+/// student's, in the lab; the `mle_loss` column stays the library's MLE).
+pub fn run_on_chain_with(
+    config: &ChainRunConfig,
+    step: &IterVamlStepFn,
+) -> Result<Vec<ChainRunLog>> {
     crate::error::check_at_least("per_pair", config.per_pair, 1)?;
     let mdp = chain();
     let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
     let data = TransitionCounts::sample(&mdp, config.per_pair, &mut crate::seeded(config.seed));
     let (v_star, _) = value_iteration(&mdp, 1e-10, 100_000)?;
     let mle = class.fit_mle(&data)?;
-    itervaml(&mdp, &class, &data, config.iterations)?
+    itervaml_with(&mdp, &class, &data, config.iterations, step)?
         .iter()
         .enumerate()
         .map(|(k, step)| {

@@ -83,8 +83,9 @@ pub fn surrogate(
 
 // ANCHOR: trust_region_step
 /// One TRPO step from the policy's current θ: CG for `x ≈ F⁻¹ĝ`, the maximal step, then the
-/// backtracking line search. Returns the accepted θ (or the old θ if every trial failed) and the
-/// step's log (`kl` and `surrogate_gain` of the accepted step; 0 for a rejected search).
+/// backtracking line search ([`backtracking_line_search`]). Returns the accepted θ (or the old
+/// θ if every trial failed) and the step's log (`kl` and `surrogate_gain` of the accepted step;
+/// 0 for a rejected search).
 pub fn trust_region_step(
     policy: &MlpPolicy,
     batch: &EpisodeBatch,
@@ -116,32 +117,85 @@ pub fn trust_region_step(
     } else {
         x * 0.0
     };
+    let search = LineSearch {
+        max_kl: config.max_kl,
+        backtrack_ratio: config.backtrack_ratio,
+        max_backtracks: config.max_backtracks,
+    };
     let mut trial = policy.clone();
-    for k in 0..=config.max_backtracks {
-        let theta = &theta_old + &full_step * config.backtrack_ratio.powi(k as i32);
-        trial.set_params(&theta)?;
+    let outcome = backtracking_line_search(&theta_old, &full_step, &search, &mut |theta| {
+        trial.set_params(theta)?;
         let gain = surrogate(&trial, batch, &old_log_probs, weights) - l_old;
-        let kl = mean_kl(&old_dists, &trial, &obs);
-        if kl <= config.max_kl && gain > 0.0 {
-            let log = StepLog {
-                kl: Some(kl),
-                surrogate_gain: Some(gain),
-                backtracks: Some(k),
-                cg_residual: Some(cg_residual),
-                cg_iterations: Some(cg_iterations),
-                accepted: Some(true),
-            };
-            return Ok((theta, log));
-        }
-    }
+        Ok((gain, mean_kl(&old_dists, &trial, &obs)))
+    })?;
     let log = StepLog {
-        kl: Some(0.0),
-        surrogate_gain: Some(0.0),
-        backtracks: Some(config.max_backtracks),
+        kl: Some(outcome.kl),
+        surrogate_gain: Some(outcome.gain),
+        backtracks: Some(outcome.backtracks),
         cg_residual: Some(cg_residual),
         cg_iterations: Some(cg_iterations),
-        accepted: Some(false),
+        accepted: Some(outcome.accepted),
     };
-    Ok((theta_old, log))
+    Ok((outcome.theta, log))
 }
 // ANCHOR_END: trust_region_step
+
+/// The settings of TRPO's backtracking line search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineSearch {
+    /// The trust-region radius δ: a trial is accepted only if its mean KL is at most δ.
+    pub max_kl: f64,
+    /// The shrink factor β ∈ (0, 1): trial `k` is `θ_old + βᵏ s`.
+    pub backtrack_ratio: f64,
+    /// Trials after the full step (`k = 0, …, max_backtracks`).
+    pub max_backtracks: usize,
+}
+
+/// Where a backtracking line search settled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineSearchOutcome {
+    /// The accepted `θ_old + βᵏ s`, or `θ_old` itself if no trial passed.
+    pub theta: DVector<f64>,
+    /// `k` of the accepted trial (`max_backtracks` if none passed).
+    pub backtracks: usize,
+    /// Whether a trial passed.
+    pub accepted: bool,
+    /// The accepted trial's mean KL (0 if none passed).
+    pub kl: f64,
+    /// The accepted trial's surrogate gain `L(θ) − L(θ_old)` (0 if none passed).
+    pub gain: f64,
+}
+
+// ANCHOR: line_search
+/// TRPO's backtracking line search: for `k = 0, 1, …, max_backtracks` try
+/// `θ_k = θ_old + βᵏ s` and accept the first with surrogate gain `L(θ_k) − L(θ_old) > 0` **and**
+/// mean `KL(π_old‖π_θk) ≤ δ`; if none passes, `θ` stays at `θ_old`. `evaluate(θ)` returns the
+/// trial's `(gain, kl)`.
+pub fn backtracking_line_search(
+    theta_old: &DVector<f64>,
+    full_step: &DVector<f64>,
+    search: &LineSearch,
+    evaluate: &mut dyn FnMut(&DVector<f64>) -> Result<(f64, f64)>,
+) -> Result<LineSearchOutcome> {
+    for k in 0..=search.max_backtracks {
+        let theta = theta_old + full_step * search.backtrack_ratio.powi(k as i32);
+        let (gain, kl) = evaluate(&theta)?;
+        if kl <= search.max_kl && gain > 0.0 {
+            return Ok(LineSearchOutcome {
+                theta,
+                backtracks: k,
+                accepted: true,
+                kl,
+                gain,
+            });
+        }
+    }
+    Ok(LineSearchOutcome {
+        theta: theta_old.clone(),
+        backtracks: search.max_backtracks,
+        accepted: false,
+        kl: 0.0,
+        gain: 0.0,
+    })
+}
+// ANCHOR_END: line_search

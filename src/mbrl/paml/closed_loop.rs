@@ -9,7 +9,10 @@
 use nalgebra::DMatrix;
 use rand::RngExt;
 
-use super::{fit_paml, softmax_policy, PamlFitConfig, SoftmaxBlockModel};
+use super::{
+    fit_paml_with, paml_loss_and_gradient, softmax_policy, PamlFitConfig, PamlGradientFn,
+    SoftmaxBlockModel,
+};
 use crate::env::tabular::CHAIN_STATES;
 use crate::env::tabular::{chain, chain_features, FiniteMdp, CHAIN_BLOCKS, CHAIN_FEATURES};
 use crate::error::Result;
@@ -115,11 +118,23 @@ impl<'a> ClosedLoop<'a> {
 
     // ANCHOR: closed_loop
     /// The closed loop of `planner` from the initial logits of `seed`: every outer iteration
-    /// (1) fits the model (PAML: [`fit_paml`] to the target `∇_z J(π)`, warm-started, at most
+    /// (1) fits the model (PAML: [`fit_paml`](super::fit_paml) to the target `∇_z J(π)`, warm-started, at most
     /// [`PAML_FIT_STEPS`] steps, [`PAML_FIRST_FIT_STEPS`] for the first), (2) takes
     /// [`PG_STEPS`] steps `z ← z + PG_LR ∇_z J_P̂(π_z)` in the model, (3) records the true
     /// `J_P(π_z)`.
     pub fn run(&self, planner: Planner, iterations: usize, seed: u64) -> Result<ClosedLoopRun> {
+        self.run_with(planner, iterations, seed, &paml_loss_and_gradient)
+    }
+
+    /// [`ClosedLoop::run`] with PAML's fits made by [`fit_paml_with`] on `loss_and_gradient` in
+    /// place of [`paml_loss_and_gradient`] (only [`Planner::Paml`] uses it).
+    pub fn run_with(
+        &self,
+        planner: Planner,
+        iterations: usize,
+        seed: u64,
+        loss_and_gradient: &PamlGradientFn,
+    ) -> Result<ClosedLoopRun> {
         let (mdp, class, data) = (self.mdp, self.class, &self.data);
         let gradient_world = self.gradient_world.as_ref().unwrap_or(mdp);
         let (n, na) = (mdp.n_states(), mdp.n_actions());
@@ -152,7 +167,8 @@ impl<'a> ClosedLoop<'a> {
                 None => {
                     let pi = softmax_policy(&z);
                     let target = logit_gradient(gradient_world, &pi)?;
-                    let fit = fit_paml(&paml, mdp, &pi, &target, &fit_config(t))?;
+                    let fit =
+                        fit_paml_with(&paml, mdp, &pi, &target, &fit_config(t), loss_and_gradient)?;
                     run.fit_evaluations += fit.evaluations;
                     run.paml_loss
                         .push(*fit.losses.last().expect("a fit has a loss"));

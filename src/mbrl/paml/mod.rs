@@ -426,6 +426,16 @@ pub struct PamlFit {
     pub stop: PamlStop,
 }
 
+/// The signature of the PAML loss and its gradient in the logits, `(model, mdp, π, target) ↦
+/// (L, ∂L/∂w)` as [`paml_loss_and_gradient`] (the library's) returns them; [`fit_paml_with`] and
+/// [`ClosedLoop::run_with`] fit with another.
+pub type PamlGradientFn = dyn Fn(
+    &SoftmaxBlockModel,
+    &FiniteMdp,
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+) -> Result<(f64, Vec<DVector<f64>>)>;
+
 // ANCHOR: fit_paml
 /// PAML by gradient descent on the logits from `start`, with a backtracking (Armijo) line search:
 /// from the step `t` (at first `initial_step`), halve `t` until
@@ -439,9 +449,38 @@ pub fn fit_paml(
     target: &DMatrix<f64>,
     config: &PamlFitConfig,
 ) -> Result<PamlFit> {
+    fit_paml_with(start, mdp, pi, target, config, &paml_loss_and_gradient)
+}
+
+/// [`fit_paml`] with the loss and gradient from `loss_and_gradient` in place of
+/// [`paml_loss_and_gradient`] (a student's, in the lab). A gradient of the wrong shape is an
+/// error.
+pub fn fit_paml_with(
+    start: &SoftmaxBlockModel,
+    mdp: &FiniteMdp,
+    pi: &DMatrix<f64>,
+    target: &DMatrix<f64>,
+    config: &PamlFitConfig,
+    loss_and_gradient: &PamlGradientFn,
+) -> Result<PamlFit> {
     crate::error::check_positive("initial_step", config.initial_step)?;
+    let evaluate = |model: &SoftmaxBlockModel| -> Result<(f64, Vec<DVector<f64>>)> {
+        let (loss, grad) = loss_and_gradient(model, mdp, pi, target)?;
+        let k = model.class.n_blocks();
+        if grad.len() != model.logits.len() || grad.iter().any(|g| g.len() != k) {
+            return Err(Error::invalid(
+                "PAML gradient",
+                format!("{} rows", grad.len()),
+                format!(
+                    "must have one row of {k} entries per state-action pair ({})",
+                    model.logits.len()
+                ),
+            ));
+        }
+        Ok((loss, grad))
+    };
     let mut model = start.clone();
-    let (mut loss, mut grad) = paml_loss_and_gradient(&model, mdp, pi, target)?;
+    let (mut loss, mut grad) = evaluate(&model)?;
     let mut losses = vec![loss];
     let mut evaluations = 1;
     let mut step = config.initial_step;
@@ -462,7 +501,7 @@ pub fn fit_paml(
                 break None;
             }
             let trial = model.moved(&descent, step);
-            let (l, g) = paml_loss_and_gradient(&trial, mdp, pi, target)?;
+            let (l, g) = evaluate(&trial)?;
             evaluations += 1;
             if l <= loss - 0.5 * step * grad_sq {
                 break Some((trial, l, g));

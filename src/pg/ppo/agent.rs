@@ -11,7 +11,10 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use super::buffer::RolloutBuffer;
 use super::checkpoint::PpoState;
 use super::config::PpoConfig;
-use super::loss::{clipped_loss_and_grad, minibatch_loss_and_grad, EpochStats, PolicyLoss};
+use super::loss::{
+    clipped_loss_and_grad, minibatch_loss_and_grad, value_loss_and_grad, EpochStats, PolicyLoss,
+    ValueLoss,
+};
 use super::run::{PpoLog, PpoRun, TrainedPolicy};
 use crate::env::normalize::{RewardScale, RunningNorm};
 use crate::env::{self, Action, VecEnv};
@@ -40,6 +43,7 @@ pub struct Ppo {
     pub(super) envs: VecEnv,
     pub(super) buffer: RolloutBuffer,
     pub(super) policy_loss: PolicyLoss,
+    pub(super) value_loss: ValueLoss,
     pub(super) running_since: Instant,
 }
 
@@ -118,6 +122,7 @@ impl Ppo {
             envs,
             buffer,
             policy_loss: clipped_loss_and_grad,
+            value_loss: value_loss_and_grad,
             running_since,
         }
     }
@@ -127,6 +132,14 @@ impl Ppo {
     /// is not saved in a checkpoint: set it again after [`Ppo::resume`].
     pub fn with_policy_loss(mut self, loss: PolicyLoss) -> Self {
         self.policy_loss = loss;
+        self
+    }
+
+    /// Runs with `loss` as the per-sample value loss in place of [`value_loss_and_grad`] (e.g. a
+    /// student's clipped value loss, which must then train the critic exactly as PPO's does). Not
+    /// saved in a checkpoint either: set it again after [`Ppo::resume`].
+    pub fn with_value_loss(mut self, loss: ValueLoss) -> Self {
+        self.value_loss = loss;
         self
     }
 
@@ -298,6 +311,7 @@ impl Ppo {
                     mb,
                     config,
                     self.policy_loss,
+                    self.value_loss,
                 );
                 stats.add(&mb_stats);
                 if let Some(max) = config.max_grad_norm {

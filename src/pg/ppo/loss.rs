@@ -30,6 +30,12 @@ pub fn clipped_loss_and_grad(ratio: f64, advantage: f64, clip: f64) -> (f64, f64
 }
 // ANCHOR_END: clipped_objective
 
+/// A per-sample value loss `(V, V_old, R, clip) ↦ (ℓ, ∂ℓ/∂V)` of the critic's prediction `V`, the
+/// rollout's `V_old`, the target `R` and the clip range (`None`: no clipping).
+/// [`value_loss_and_grad`] is PPO's; [`super::Ppo::with_value_loss`] runs with another.
+pub type ValueLoss = fn(v: f64, v_old: f64, target: f64, clip: Option<f64>) -> (f64, f64);
+
+// ANCHOR: value_loss
 /// The value loss `½ (V − R)²`, or with clipping `½ max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)`,
 /// and its derivative with respect to `V`.
 pub fn value_loss_and_grad(v: f64, v_old: f64, target: f64, clip: Option<f64>) -> (f64, f64) {
@@ -49,6 +55,7 @@ pub fn value_loss_and_grad(v: f64, v_old: f64, target: f64, clip: Option<f64>) -
         }
     }
 }
+// ANCHOR_END: value_loss
 
 /// What each sample of one minibatch contributed, in minibatch order, so that an epoch's sums
 /// add them one after the other ([`EpochStats::add`]).
@@ -117,7 +124,8 @@ impl EpochStats {
 /// ```
 ///
 /// with `Â` normalized over the minibatch (sample standard deviation) if `norm_adv`, the value
-/// loss clipped around the old values if `clip_vloss`, and `ℓ` = `policy_loss`. `mb` holds the
+/// loss clipped around the old values if `clip_vloss`, `ℓ` = `policy_loss` and the value loss
+/// `value_loss`. `mb` holds the
 /// minibatch's sample indices into `buffer`, whose advantages and returns must be computed.
 pub fn minibatch_loss_and_grad(
     policy: &MlpPolicy,
@@ -126,6 +134,7 @@ pub fn minibatch_loss_and_grad(
     mb: &[usize],
     config: &PpoConfig,
     policy_loss: PolicyLoss,
+    value_loss: ValueLoss,
 ) -> (DVector<f64>, MinibatchStats) {
     let m = mb.len() as f64;
     let obs_dim = buffer.obs.nrows();
@@ -168,7 +177,7 @@ pub fn minibatch_loss_and_grad(
             let mut losses = Vec::with_capacity(mb.len());
             let upstream = DMatrix::from_fn(1, mb.len(), |_, j| {
                 let k = mb[j];
-                let (l, g) = value_loss_and_grad(
+                let (l, g) = value_loss(
                     cache.output[(0, j)],
                     buffer.values[k],
                     buffer.returns[k],

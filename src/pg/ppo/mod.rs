@@ -33,7 +33,7 @@ pub use checkpoint::{load_trained_policy, PpoState};
 pub use config::PpoConfig;
 pub use loss::{
     clipped_loss_and_grad, minibatch_loss_and_grad, value_loss_and_grad, EpochStats,
-    MinibatchStats, PolicyLoss,
+    MinibatchStats, PolicyLoss, ValueLoss,
 };
 pub use run::{PpoLog, PpoRun, TrainedPolicy};
 
