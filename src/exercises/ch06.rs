@@ -1,10 +1,14 @@
 //! Chapter 6: the VAML loss and one IterVAML iteration.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::CheckReport;
+use super::{all_close, failed, passed, slip_hint, CheckReport};
+use crate::env::tabular::FiniteMdp;
+use crate::exact::q_from_v;
+use crate::mbrl::itervaml::{itervaml_step, IterVamlStepFn};
+use crate::mbrl::model_class::{BlockClass, TransitionCounts};
 
 /// The signature of a student's VAML loss: `(model, data, φ, B)` ↦
 /// `(1/n) Σ_{x,a,x'} n(x, a, x') sup_{‖w‖ ≤ B} |wᵀ(φ(x') − E_{P̂}[φ(X')|x,a])|²`, with the
@@ -105,4 +109,118 @@ pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
         cases,
         first_failure: None,
     }
+}
+
+/// Checks a student's IterVAML iteration, `(mdp, class, data, Q_k) ↦` an [`IterVamlStep`](crate::mbrl::itervaml::IterVamlStep):
+///
+/// ```text
+/// V_k = max_a Q_k,   P̂_k = argmin_{P̂ ∈ class} Σ_i |V_k(X'_i) − (P̂ V_k)(X_i, A_i)|²,
+/// Q_{k+1} = r + γ P̂_k V_k
+/// ```
+///
+/// (the fit is [`BlockClass::fit_feature_mean`] with the one feature `V_k`; the backup uses the
+/// model and `mdp`'s rewards) — against [`crate::mbrl::itervaml::itervaml_step`] on 40 random
+/// cases: MDPs of 3–12 states and 1–3 actions, tabular and aggregated classes, 1–6 samples per
+/// pair, `Q_k = 0` and random `Q_k`. `V_k` and `Q_{k+1}` must agree to 1e-9 relative. Names the
+/// slips: the class's MLE in place of the value-aware fit, the true `P` in the backup, the mean
+/// over actions in place of the max, the discount left out. A function that passes plugs into
+/// [`crate::mbrl::itervaml::itervaml_with`].
+pub fn check_itervaml_step(student: &IterVamlStepFn) -> CheckReport {
+    let name = "IterVAML iteration";
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2601);
+    let cases = 40;
+    for case in 0..cases {
+        let n = rng.random_range(3..=12);
+        let na = rng.random_range(1..=3);
+        let k = if case % 2 == 0 {
+            n
+        } else {
+            rng.random_range(1..=n)
+        };
+        let per_pair = rng.random_range(1..=6);
+        let q = if case < 2 {
+            DMatrix::zeros(n, na)
+        } else {
+            DMatrix::from_fn(n, na, |_, _| rng.random_range(-3.0..3.0))
+        };
+        let mut data_rng = rng.clone();
+        let _: u64 = rng.random();
+        let outcome = (|| -> crate::Result<Option<String>> {
+            let mdp = FiniteMdp::random(n, na, 0.9, 5000 + case as u64)?;
+            let class = BlockClass::contiguous(n, k)?;
+            let data = TransitionCounts::sample(&mdp, per_pair, &mut data_rng);
+            let expected = itervaml_step(&mdp, &class, &data, &q)?;
+            let got = match student(&mdp, &class, &data, &q) {
+                Ok(step) => step,
+                Err(e) => return Ok(Some(format!("yours returned an error: {e}"))),
+            };
+            if got.v.len() != n || !all_close(got.v.as_slice(), expected.v.as_slice(), 1e-9) {
+                let mean = DVector::from_fn(n, |x, _| q.row(x).mean());
+                let hint = if got.v.len() == n && all_close(got.v.as_slice(), mean.as_slice(), 1e-9)
+                {
+                    " — yours is the mean over actions; V_k(x) = max_a Q_k(x, a)"
+                } else {
+                    ""
+                };
+                return Ok(Some(format!("V_k differs{hint}")));
+            }
+            if got.q.shape() != expected.q.shape() {
+                return Ok(Some(format!(
+                    "your Q_{{k+1}} is {:?}, expected {:?}",
+                    got.q.shape(),
+                    expected.q.shape()
+                )));
+            }
+            if all_close(got.q.as_slice(), expected.q.as_slice(), 1e-9) {
+                return Ok(None);
+            }
+            let v = &expected.v;
+            let mle_q = q_from_v(&class.fit_mle(&data)?.to_mdp(&mdp)?, v)?;
+            let true_q = q_from_v(&mdp, v)?;
+            let no_gamma = {
+                let model_mdp = expected.model.to_mdp(&mdp)?;
+                DMatrix::from_fn(n, na, |x, a| {
+                    mdp.reward(x, a) + (0..n).map(|y| model_mdp.p(x, a, y) * v[y]).sum::<f64>()
+                })
+            };
+            let slips = [
+                (
+                    mle_q.as_slice().to_vec(),
+                    "the backup through the class's MLE; IterVAML fits the model for V_k",
+                ),
+                (
+                    true_q.as_slice().to_vec(),
+                    "the backup through the true P, which the agent does not know",
+                ),
+                (
+                    no_gamma.as_slice().to_vec(),
+                    "r + P̂ V_k: the discount γ is left out",
+                ),
+            ];
+            let (i, (g, e)) = got
+                .q
+                .iter()
+                .zip(expected.q.iter())
+                .enumerate()
+                .find(|(_, (g, e))| !super::close(**g, **e, 1e-9))
+                .expect("some entry differs");
+            Ok(Some(format!(
+                "Q_{{k+1}}({}, {}) is {g}, expected {e}{}",
+                i % n,
+                i / n,
+                slip_hint(got.q.as_slice(), &slips, 1e-9)
+            )))
+        })();
+        let why = match outcome {
+            Ok(None) => continue,
+            Ok(Some(why)) => why,
+            Err(e) => format!("the checker could not set up a case: {e}"),
+        };
+        return failed(
+            name,
+            case + 1,
+            format!("case {case}: {n} states, {na} actions, {k} blocks, {per_pair} samples per pair: {why}"),
+        );
+    }
+    passed(name, cases)
 }

@@ -4,7 +4,10 @@ use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::CheckReport;
+use super::{failed, passed, CheckReport};
+use crate::env::tabular::FiniteMdp;
+use crate::exact::{policy_evaluation, q_from_v};
+use crate::mbrl::paml::{PamlGradientFn, SoftmaxBlockModel};
 
 /// A student's PAML loss: `(true MDP, model MDP, π) ↦ ‖∇_z J_P(π) − ∇_z J_P̂(π)‖²` for a
 /// tabular softmax policy with logits `z` (the model MDP has the true rewards, discount and start).
@@ -15,10 +18,12 @@ pub type PamlLossFn =
 /// random MDPs of 3–10 states and 2–3 actions, `γ ∈ [0.5, 0.95]`, softmax block models (tabular
 /// or aggregated) with random logits, random softmax policies — to a relative tolerance of 1e-9.
 /// A wrong answer is compared with the usual slips, step by step (the norm without the square,
-/// the normalized visitation `d = (1 − γ) η` in place of `η`, `Q` in place of the advantage, the
-/// factor `π(a|x)` dropped) and the report names the first step that matches.
+/// the normalized visitation `d = (1 − γ) η` in place of `η` — which only scales the loss by
+/// `(1 − γ)²` and keeps its minimizer —, `Q` in place of the advantage, the factor `π(a|x)`
+/// dropped, and the true MDP's visitation `η_P` in the model's gradient, which changes the
+/// minimizer) and the report names the first step that matches.
 pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
-    use crate::exact::{logit_gradient, policy_evaluation, q_from_v, state_visitation};
+    use crate::exact::{logit_gradient, state_visitation};
     use crate::mbrl::model_class::BlockClass;
     use crate::mbrl::paml::{paml_loss, softmax_policy, SoftmaxBlockModel};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2029);
@@ -72,13 +77,35 @@ pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
                 "the norm ‖·‖ without the square".to_string(),
             )];
             for (step, what) in [
-                (1, "the normalized visitation d = (1 − γ) η in place of η"),
+                (
+                    1,
+                    "the normalized visitation d = (1 − γ) η in place of η (a harmless slip for \
+                     fitting: it scales the loss by (1 − γ)² and keeps its minimizer)",
+                ),
                 (2, "Q(x,a) in place of the advantage Q(x,a) − V(x)"),
                 (3, "the gradient without the factor π(a|x)"),
             ] {
                 let l = (variant(&model_mdp, step)? - variant(&mdp, step)?).norm_squared();
                 slips.push((l, what.to_string()));
             }
+            // The true MDP's visitation η_P in the model's gradient too: a different function
+            // of the model, so it changes the minimizer (the model is no longer asked to get
+            // where the policy goes right).
+            let eta_true = state_visitation(&mdp, &pi)?;
+            let adv = |m: &crate::env::tabular::FiniteMdp| -> crate::Result<DMatrix<f64>> {
+                let v = policy_evaluation(m, &pi)?;
+                let q = q_from_v(m, &v)?;
+                Ok(DMatrix::from_fn(n, na, |x, a| {
+                    eta_true[x] * pi[(x, a)] * (q[(x, a)] - v[x])
+                }))
+            };
+            slips.push((
+                (adv(&model_mdp)? - adv(&mdp)?).norm_squared(),
+                "the true MDP's visitation η_P in the model's gradient too; the model's own η_P̂ \
+                 belongs there (this slip changes the minimizer: the model is not asked where \
+                 the policy goes)"
+                    .to_string(),
+            ));
             let hint = slips
                 .iter()
                 .find(|(v, _)| (got - v).abs() <= 1e-9 * v.abs().max(1e-12))
@@ -114,4 +141,210 @@ pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
         cases,
         first_failure: None,
     }
+}
+
+/// Which part of the PAML gradient a variant leaves out (the checker's slips).
+#[derive(Clone, Copy, PartialEq)]
+enum DroppedTerm {
+    /// The `dη` path: `u = M⁻¹ α` taken as 0.
+    Visitation,
+    /// The `dV` path: `v = M⁻ᵀ ρ` taken as 0.
+    Value,
+    /// `h = ∂L/∂q` returned without the softmax's Jacobian.
+    SoftmaxJacobian,
+}
+
+/// The PAML gradient with one slip, built the way the module doc of [`crate::mbrl::paml`]
+/// derives the right one.
+fn gradient_with_slip(
+    model: &SoftmaxBlockModel,
+    mdp: &FiniteMdp,
+    pi: &DMatrix<f64>,
+    target: &DMatrix<f64>,
+    slip: DroppedTerm,
+) -> crate::Result<Vec<DVector<f64>>> {
+    use crate::exact::{policy_matrix_and_reward, state_visitation};
+    let model_mdp = model.to_mdp(mdp)?;
+    let (n, na, gamma) = (mdp.n_states(), mdp.n_actions(), mdp.gamma());
+    let class = model.class();
+    let v = policy_evaluation(&model_mdp, pi)?;
+    let q = q_from_v(&model_mdp, &v)?;
+    let eta = state_visitation(&model_mdp, pi)?;
+    let g = DMatrix::from_fn(n, na, |x, a| eta[x] * pi[(x, a)] * (q[(x, a)] - v[x]));
+    let c = (&g - target) * 2.0;
+    let alpha = DVector::from_fn(n, |x, _| {
+        (0..na)
+            .map(|a| c[(x, a)] * pi[(x, a)] * (q[(x, a)] - v[x]))
+            .sum()
+    });
+    let beta = DMatrix::from_fn(n, na, |x, a| c[(x, a)] * pi[(x, a)] * eta[x]);
+    let mut rho = DVector::from_fn(n, |y, _| -beta.row(y).sum());
+    for x in 0..n {
+        for a in 0..na {
+            for y in 0..n {
+                rho[y] += gamma * beta[(x, a)] * model_mdp.p(x, a, y);
+            }
+        }
+    }
+    let (p_pi, _) = policy_matrix_and_reward(&model_mdp, pi)?;
+    let m = DMatrix::identity(n, n) - gamma * p_pi;
+    let u = match slip {
+        DroppedTerm::Visitation => DVector::zeros(n),
+        _ => m
+            .clone()
+            .lu()
+            .solve(&alpha)
+            .unwrap_or_else(|| DVector::zeros(n)),
+    };
+    let w_adj = match slip {
+        DroppedTerm::Value => DVector::zeros(n),
+        _ => m
+            .transpose()
+            .lu()
+            .solve(&rho)
+            .unwrap_or_else(|| DVector::zeros(n)),
+    };
+    Ok((0..n * na)
+        .map(|i| {
+            let (x, a) = (i / na, i % na);
+            let mut h = DVector::zeros(class.n_blocks());
+            let mut size = vec![0.0; class.n_blocks()];
+            for y in 0..n {
+                let d_p =
+                    gamma * (beta[(x, a)] * v[y] + pi[(x, a)] * (eta[x] * u[y] + w_adj[x] * v[y]));
+                h[class.block_of(y)] += d_p;
+                size[class.block_of(y)] += 1.0;
+            }
+            for (hk, s) in h.iter_mut().zip(&size) {
+                *hk /= s;
+            }
+            if slip == DroppedTerm::SoftmaxJacobian {
+                return h;
+            }
+            let qx = model.q(x, a);
+            let mean = qx.dot(&h);
+            qx.zip_map(&h, |qk, hk| qk * (hk - mean))
+        })
+        .collect())
+}
+
+/// Checks a student's PAML loss and its gradient in the model's logits,
+/// `(model, mdp, π, target) ↦ (L, ∂L/∂w)` with `L(w) = ‖target − ∇_z J_P̂w(π)‖²` and the gradient
+/// laid out like [`SoftmaxBlockModel::logits`] — the derivation in [`crate::mbrl::paml`]: the
+/// coefficients `α, β, ρ`, two solves `u = M⁻¹α`, `v = M⁻ᵀρ` with `M = I − γ P̂_π`, then the chain
+/// rule through the blocks and the softmax — against
+/// [`crate::mbrl::paml::paml_loss_and_gradient`] on 30 random cases (MDPs of 3–8 states and 2–3
+/// actions, `γ ∈ [0.5, 0.95]`, tabular and aggregated classes, random logits and policies, the
+/// target the true gradient). The loss must agree to 1e-9 and the gradient to 1e-7 relative in
+/// norm (the sums run in another order). Names the slips: the sign flipped, the `dη` term or
+/// the `dV` term dropped, the softmax's Jacobian left out. A function that passes plugs into
+/// [`crate::mbrl::paml::fit_paml_with`] and [`crate::mbrl::paml::ClosedLoop::run_with`].
+pub fn check_paml_gradient(student: &PamlGradientFn) -> CheckReport {
+    use crate::exact::logit_gradient;
+    use crate::mbrl::model_class::BlockClass;
+    use crate::mbrl::paml::{paml_loss_and_gradient, softmax_policy};
+    let name = "PAML gradient";
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2701);
+    let cases = 30;
+    let flat =
+        |g: &[DVector<f64>]| -> Vec<f64> { g.iter().flat_map(|r| r.iter().copied()).collect() };
+    for case in 0..cases {
+        let n = rng.random_range(3..=8);
+        let na = rng.random_range(2..=3);
+        let gamma = rng.random_range(0.5..0.95);
+        let k = if case % 2 == 0 {
+            n
+        } else {
+            rng.random_range(1..=n)
+        };
+        let logits: Vec<DVector<f64>> = (0..n * na)
+            .map(|_| DVector::from_fn(k, |_, _| rng.random_range(-2.0..2.0)))
+            .collect();
+        let z = DMatrix::from_fn(n, na, |_, _| rng.random_range(-1.5..1.5));
+        let outcome = (|| -> crate::Result<Option<String>> {
+            let mdp = FiniteMdp::random(n, na, gamma, 6000 + case as u64)?;
+            let class = BlockClass::contiguous(n, k)?;
+            let model = SoftmaxBlockModel::from_logits(&class, na, logits.clone())?;
+            let pi = softmax_policy(&z);
+            let target = logit_gradient(&mdp, &pi)?;
+            let (loss, grad) = paml_loss_and_gradient(&model, &mdp, &pi, &target)?;
+            let (got_loss, got_grad) = match student(&model, &mdp, &pi, &target) {
+                Ok(v) => v,
+                Err(e) => return Ok(Some(format!("yours returned an error: {e}"))),
+            };
+            if !(got_loss - loss).abs().le(&(1e-9 * loss.abs() + 1e-15)) {
+                return Ok(Some(format!("the loss is {got_loss}, expected {loss}")));
+            }
+            let expected = flat(&grad);
+            let got = flat(&got_grad);
+            let shape_ok = got_grad.len() == grad.len()
+                && got_grad.iter().zip(&grad).all(|(a, b)| a.len() == b.len());
+            if !shape_ok {
+                return Ok(Some(format!(
+                    "your gradient has {} rows, expected {} of {k} entries (one per pair)",
+                    got_grad.len(),
+                    grad.len()
+                )));
+            }
+            let diff: f64 = got
+                .iter()
+                .zip(&expected)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let norm: f64 = expected.iter().map(|e| e * e).sum::<f64>().sqrt();
+            if diff <= 1e-7 * norm + 1e-15 {
+                return Ok(None);
+            }
+            let near = |v: &[f64]| {
+                let d: f64 = got
+                    .iter()
+                    .zip(v)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                d <= 1e-7 * norm.max(1e-12) + 1e-15
+            };
+            let mut hint = String::new();
+            if near(&expected.iter().map(|e| -e).collect::<Vec<_>>()) {
+                hint = " — yours is −∂L/∂w: the sign flipped".into();
+            }
+            for (slip, what) in [
+                (
+                    DroppedTerm::Visitation,
+                    "the gradient without the dη term (u = M⁻¹α dropped)",
+                ),
+                (
+                    DroppedTerm::Value,
+                    "the gradient without the dV term (v = M⁻ᵀρ dropped)",
+                ),
+                (
+                    DroppedTerm::SoftmaxJacobian,
+                    "∂L/∂q without the softmax's Jacobian q_k (h_k − qᵀh)",
+                ),
+            ] {
+                if hint.is_empty()
+                    && near(&flat(&gradient_with_slip(
+                        &model, &mdp, &pi, &target, slip,
+                    )?))
+                {
+                    hint = format!(" — yours equals {what}");
+                }
+            }
+            Ok(Some(format!(
+                "‖yours − expected‖ = {diff:.3e} against ‖∂L/∂w‖ = {norm:.3e}{hint}"
+            )))
+        })();
+        let why = match outcome {
+            Ok(None) => continue,
+            Ok(Some(why)) => why,
+            Err(e) => format!("the checker could not set up a case: {e}"),
+        };
+        return failed(
+            name,
+            case + 1,
+            format!("case {case}: {n} states, {na} actions, {k} blocks, γ = {gamma:.3}: {why}"),
+        );
+    }
+    passed(name, cases)
 }

@@ -7,13 +7,13 @@
 //!
 //! | chapter | checkers |
 //! |---|---|
-//! | 1 | [`check_discounted_return`] |
-//! | 2 | [`check_reward_to_go`] |
-//! | 3 | [`check_conjugate_gradient`] |
-//! | 4 | [`check_gae`] |
-//! | 5 | [`check_dyna_planning`] |
-//! | 6 | [`check_vaml_loss`] |
-//! | 7 | [`check_paml_loss`] |
+//! | 1 | [`check_discounted_return`], [`check_softmax_score`], [`check_gaussian_score`], [`check_reinforce_gradient`] |
+//! | 2 | [`check_reward_to_go`], [`check_leave_one_out_weights`], [`check_value_baseline_advantages`] |
+//! | 3 | [`check_conjugate_gradient`], [`check_fisher_vector_product`], [`check_line_search`] |
+//! | 4 | [`check_gae`], [`check_clipped_policy_loss`], [`check_clipped_value_loss`] |
+//! | 5 | [`check_dyna_planning`], [`check_tabular_mle_model`] |
+//! | 6 | [`check_vaml_loss`], [`check_itervaml_step`] |
+//! | 7 | [`check_paml_loss`], [`check_paml_gradient`] |
 //! | robots | [`check_pendulum_energy`] |
 
 use rand::RngExt;
@@ -105,4 +105,97 @@ pub(crate) fn per_step_disagreement(got: &[f64], expected: &[f64]) -> Option<Str
             !agrees
         })
         .map(|t| format!("at t = {t} yours {}, expected {}", got[t], expected[t]))
+}
+
+/// True if `got` agrees with `expected` to a relative tolerance `rel` (absolute below 1); a NaN
+/// agrees with nothing.
+pub(crate) fn close(got: f64, expected: f64, rel: f64) -> bool {
+    (got - expected).abs() <= rel * expected.abs().max(1.0)
+}
+
+/// True if the vectors have the same length and agree entry by entry as [`close`] says.
+pub(crate) fn all_close(got: &[f64], expected: &[f64], rel: f64) -> bool {
+    got.len() == expected.len() && got.iter().zip(expected).all(|(g, e)| close(*g, *e, rel))
+}
+
+/// Where a vector answer first departs from the expected one, or `None` if it agrees.
+pub(crate) fn vector_disagreement(got: &[f64], expected: &[f64], rel: f64) -> Option<String> {
+    if got.len() != expected.len() {
+        return Some(format!(
+            "yours has {} entries, expected {}",
+            got.len(),
+            expected.len()
+        ));
+    }
+    (0..got.len())
+        .find(|&i| !close(got[i], expected[i], rel))
+        .map(|i| format!("entry {i}: yours {}, expected {}", got[i], expected[i]))
+}
+
+/// `" — yours equals {what}"` for the first slip the answer matches, or an empty string.
+pub(crate) fn slip_hint(got: &[f64], slips: &[(Vec<f64>, &str)], rel: f64) -> String {
+    slips
+        .iter()
+        .find(|(v, _)| all_close(got, v, rel))
+        .map_or(String::new(), |(_, what)| format!(" — yours equals {what}"))
+}
+
+/// A failed report.
+pub(crate) fn failed(exercise: &str, cases: usize, why: String) -> CheckReport {
+    CheckReport {
+        exercise: exercise.into(),
+        cases,
+        first_failure: Some(why),
+    }
+}
+
+/// A passed report.
+pub(crate) fn passed(exercise: &str, cases: usize) -> CheckReport {
+    CheckReport {
+        exercise: exercise.into(),
+        cases,
+        first_failure: None,
+    }
+}
+
+/// A small random policy for the score-function checkers: softmax over 2–4 actions or a diagonal
+/// Gaussian over 1–2 dimensions, 1–4 observation dimensions, no hidden layer or one of 3 tanh
+/// units, every parameter drawn from `[−1, 1)` (so the policy is far from uniform).
+pub(crate) fn random_policy(
+    rng: &mut Xoshiro256PlusPlus,
+    gaussian: bool,
+) -> crate::Result<crate::policy::MlpPolicy> {
+    use crate::nn::Activation;
+    use crate::policy::MlpPolicy;
+    let obs_dim = rng.random_range(1..=4);
+    let hidden: Vec<usize> = if rng.random_bool(0.5) {
+        vec![]
+    } else {
+        vec![3]
+    };
+    let mut policy = if gaussian {
+        let act_dim = rng.random_range(1..=2);
+        MlpPolicy::gaussian(obs_dim, act_dim, &hidden, Activation::Tanh, 0.0, rng)?
+    } else {
+        let n = rng.random_range(2..=4);
+        MlpPolicy::categorical(obs_dim, n, &hidden, Activation::Tanh, rng)?
+    };
+    let theta = nalgebra::DVector::from_fn(policy.n_params(), |_, _| rng.random_range(-1.0..1.0));
+    policy.set_params(&theta)?;
+    Ok(policy)
+}
+
+/// `n` random observations of `policy` (columns, entries in `[−2, 2)`) and an action sampled
+/// from the policy at each.
+pub(crate) fn random_batch(
+    rng: &mut Xoshiro256PlusPlus,
+    policy: &crate::policy::MlpPolicy,
+    n: usize,
+) -> (nalgebra::DMatrix<f64>, Vec<crate::env::Action>) {
+    let obs =
+        nalgebra::DMatrix::from_fn(policy.net.in_dim(), n, |_, _| rng.random_range(-2.0..2.0));
+    let actions = (0..n)
+        .map(|i| policy.dist(obs.column(i).as_slice()).sample(rng))
+        .collect();
+    (obs, actions)
 }

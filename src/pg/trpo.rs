@@ -166,6 +166,9 @@ pub struct LineSearchOutcome {
     pub gain: f64,
 }
 
+/// `evaluate(θ)` of a line search: the trial's `(surrogate gain, mean KL)`.
+pub type TrialFn<'a> = dyn FnMut(&DVector<f64>) -> Result<(f64, f64)> + 'a;
+
 // ANCHOR: line_search
 /// TRPO's backtracking line search: for `k = 0, 1, …, max_backtracks` try
 /// `θ_k = θ_old + βᵏ s` and accept the first with surrogate gain `L(θ_k) − L(θ_old) > 0` **and**
@@ -175,7 +178,7 @@ pub fn backtracking_line_search(
     theta_old: &DVector<f64>,
     full_step: &DVector<f64>,
     search: &LineSearch,
-    evaluate: &mut dyn FnMut(&DVector<f64>) -> Result<(f64, f64)>,
+    evaluate: &mut TrialFn<'_>,
 ) -> Result<LineSearchOutcome> {
     for k in 0..=search.max_backtracks {
         let theta = theta_old + full_step * search.backtrack_ratio.powi(k as i32);
