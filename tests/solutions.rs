@@ -1,0 +1,159 @@
+//! Every worked solution in notebooks/solutions/ passes its checker, and the solutions that
+//! train an agent (PPO's losses, the MLE model in Dyna-Q, the IterVAML step, the PAML gradient)
+//! train it exactly as the library's own functions do, on the same seed.
+
+use rlbook::exercises::*;
+
+mod ch01 {
+    include!("../notebooks/solutions/01_reinforce.rs");
+}
+mod ch02 {
+    include!("../notebooks/solutions/02_variance_reduction.rs");
+}
+mod ch03 {
+    include!("../notebooks/solutions/03_npg_trpo.rs");
+}
+mod ch04 {
+    include!("../notebooks/solutions/04_gae_ppo.rs");
+}
+mod ch05 {
+    include!("../notebooks/solutions/05_dyna.rs");
+}
+mod ch06 {
+    include!("../notebooks/solutions/06_vaml.rs");
+}
+mod ch07 {
+    include!("../notebooks/solutions/07_paml.rs");
+}
+mod robots {
+    include!("../notebooks/solutions/08_robots.rs");
+}
+
+/// Fails with the report's message unless it passed.
+fn assert_passes(report: CheckReport) {
+    assert!(report.passed(), "{report}");
+}
+
+#[test]
+fn every_solution_passes_its_checker() {
+    assert_passes(check_discounted_return(ch01::my_discounted_return));
+    assert_passes(check_softmax_score(ch01::my_softmax_score));
+    assert_passes(check_gaussian_score(ch01::my_gaussian_score));
+    assert_passes(check_reinforce_gradient(&ch01::my_reinforce_gradient));
+    assert_passes(check_reward_to_go(ch02::my_reward_to_go));
+    assert_passes(check_leave_one_out_weights(ch02::my_leave_one_out_weights));
+    assert_passes(check_value_baseline_advantages(
+        ch02::my_value_baseline_advantages,
+    ));
+    assert_passes(check_conjugate_gradient(&ch03::my_conjugate_gradient));
+    assert_passes(check_fisher_vector_product(&ch03::my_fisher_vector_product));
+    assert_passes(check_line_search(&ch03::my_line_search));
+    assert_passes(check_gae(&ch04::my_gae));
+    assert_passes(check_clipped_policy_loss(ch04::my_clipped_policy_loss));
+    assert_passes(check_clipped_value_loss(ch04::my_clipped_value_loss));
+    assert_passes(check_dyna_planning(&ch05::my_planning));
+    assert_passes(check_tabular_mle_model(&ch05::my_mle_model));
+    assert_passes(check_vaml_loss(&ch06::my_vaml_loss));
+    assert_passes(check_itervaml_step(&ch06::my_itervaml_step));
+    assert_passes(check_paml_loss(&ch07::my_paml_loss));
+    assert_passes(check_paml_gradient(&ch07::my_paml_gradient));
+    assert_passes(check_pendulum_energy(robots::my_energy));
+}
+
+/// A PPO run's logs without the wall time (the only field that is not a function of the seed).
+fn ppo_curve(agent: &rlbook::pg::ppo::Ppo) -> Vec<[f64; 6]> {
+    agent
+        .logs()
+        .iter()
+        .map(|l| {
+            [
+                l.env_steps as f64,
+                l.mean_return,
+                l.policy_loss,
+                l.value_loss,
+                l.approx_kl,
+                l.explained_variance,
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn ppo_with_the_solution_losses_trains_as_the_library() -> rlbook::Result<()> {
+    use rlbook::pg::ppo::{Ppo, PpoConfig};
+    let config = PpoConfig {
+        total_steps: 4096,
+        clip_vloss: true,
+        ..PpoConfig::default()
+    };
+    let mut library = Ppo::new(&config)?;
+    let mut student = Ppo::new(&config)?
+        .with_policy_loss(ch04::my_clipped_policy_loss)
+        .with_value_loss(ch04::my_clipped_value_loss);
+    while !library.is_done() {
+        library.update()?;
+        student.update()?;
+    }
+    assert_eq!(ppo_curve(&student), ppo_curve(&library));
+    assert_eq!(
+        student.state().policy.params(),
+        library.state().policy.params()
+    );
+    Ok(())
+}
+
+#[test]
+fn dyna_q_with_the_solution_model_trains_as_the_library() -> rlbook::Result<()> {
+    use rlbook::mbrl::dyna::{DynaConfig, DynaQ};
+    for env_id in ["dyna-maze", "shortcut-maze"] {
+        let config = DynaConfig {
+            env: env_id.into(),
+            planning_steps: 5,
+            ..DynaConfig::default()
+        };
+        let mut env_a = rlbook::env::make(env_id)?;
+        let mut env_b = rlbook::env::make(env_id)?;
+        let mut library = DynaQ::for_env(&config, env_a.as_ref())?;
+        let (n, na) = (library.q().nrows(), library.q().ncols());
+        let mut student =
+            DynaQ::for_env(&config, env_b.as_ref())?.with_model(ch05::my_mle_model(n, na));
+        for _ in 0..10 {
+            let a = library.episode(env_a.as_mut())?;
+            let b = student.episode(env_b.as_mut())?;
+            assert_eq!(a, b);
+        }
+        assert_eq!(student.q(), library.q());
+    }
+    Ok(())
+}
+
+#[test]
+fn itervaml_with_the_solution_step_runs_as_the_library() -> rlbook::Result<()> {
+    use rlbook::mbrl::itervaml::{run_on_chain, run_on_chain_with, ChainRunConfig};
+    for blocks in [20, rlbook::env::tabular::CHAIN_BLOCKS] {
+        let config = ChainRunConfig {
+            blocks,
+            iterations: 30,
+            ..ChainRunConfig::default()
+        };
+        assert_eq!(
+            run_on_chain_with(&config, &ch06::my_itervaml_step)?,
+            run_on_chain(&config)?
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn paml_with_the_solution_gradient_runs_as_the_library() -> rlbook::Result<()> {
+    use rlbook::env::tabular::{chain, CHAIN_BLOCKS, CHAIN_STATES};
+    use rlbook::mbrl::model_class::BlockClass;
+    use rlbook::mbrl::paml::{ClosedLoop, Planner};
+    let mdp = chain();
+    let class = BlockClass::contiguous(CHAIN_STATES, CHAIN_BLOCKS)?;
+    let task = ClosedLoop::exact(&mdp, &class, nalgebra::DMatrix::zeros(CHAIN_STATES, 1));
+    let library = task.run(Planner::Paml, 8, 1)?;
+    let student = task.run_with(Planner::Paml, 8, 1, &ch07::my_paml_gradient)?;
+    assert_eq!(student, library);
+    Ok(())
+}
