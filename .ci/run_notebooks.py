@@ -27,6 +27,16 @@ cell's request, so a problem can be reported one cell late.)
 Before a run, the repository's Cargo.lock is copied into evcxr's build folder (the `tmpdir` of
 `evcxr.toml`), so the notebooks build rlbook's dependencies at the versions its tests use.
 
+With `--solutions`, each lab runs in its solution form instead: every exercise cell (tag
+`solution:NAME`) is replaced by the region `// SOLUTION: NAME` … `// SOLUTION_END: NAME` of
+`notebooks/solutions/<lab>.rs`, and only the lab's first two code cells (the `:dep` lines and
+the imports) and its tagged cells (`exercise-setup`, `solution:*`, `check`, `compare`) run. The
+run then also fails unless every `check` cell printed ✓ and every `compare` cell printed
+"identical to the library's run: true" (the student's function trained the agent exactly as the
+library's did). evcxr has no command to load a source file into the session, hence the
+substitution. Before any kernel starts, every region must be used by its lab and no exercise cell
+may be followed by a code cell that defines the same function (a solution right after it).
+
 Every notebook must declare the same `:dep` lines: evcxr's build folder holds one scratch crate,
 and a notebook that adds, drops or changes a dependency (or a feature of one) changes its
 feature set and makes cargo rebuild rlbook and half its dependencies (minutes, on 2 cores) for
@@ -185,9 +195,81 @@ def dependency_mismatches(paths):
     ]
 
 
+SOLUTION_TAGS = ("exercise-setup", "check", "compare")
+SAME_RUN = "identical to the library's run: true"
+
+
+def solution_regions(path):
+    """The `// SOLUTION: name` regions of a lab's solutions file, by name."""
+    file = path.parent / "solutions" / (path.stem + ".rs")
+    if not file.exists():
+        return {}
+    regions, name, lines = {}, None, []
+    for line in file.read_text().splitlines():
+        if line.startswith("// SOLUTION: "):
+            name, lines = line.split(": ", 1)[1].strip(), []
+        elif line.startswith("// SOLUTION_END: "):
+            regions[name] = "\n".join(lines).strip("\n")
+            name = None
+        elif name is not None:
+            lines.append(line)
+    return regions
+
+
+def exercise_name(cell):
+    """NAME of a cell tagged `solution:NAME`, or None."""
+    tags = cell.get("metadata", {}).get("tags", [])
+    return next((t.split(":", 1)[1] for t in tags if t.startswith("solution:")), None)
+
+
+def solution_problems(path):
+    """Static checks of a lab's exercises against its solutions file (no kernel needed)."""
+    nb = nbformat.read(path, as_version=4)
+    regions = solution_regions(path)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    problems = []
+    used = set()
+    for i, cell in enumerate(code):
+        name = exercise_name(cell)
+        if name is None:
+            continue
+        used.add(name)
+        if name not in regions:
+            problems.append(f"exercise cell `{name}` has no region in solutions/{path.stem}.rs")
+        later = code[i + 1 : i + 3]
+        if any(re.search(rf"\bfn {re.escape(name)}\b", c.source) for c in later):
+            problems.append(f"a cell right after exercise `{name}` defines it again (a solution)")
+    for name in sorted(set(regions) - used):
+        problems.append(f"solutions/{path.stem}.rs region `{name}` is used by no exercise cell")
+    return problems
+
+
+def with_solutions(nb, path, substitute=True):
+    """The lab in its solution form (see the module doc); with `substitute` false, the same cells
+    with the attempts left in (a quick run of the exercises alone)."""
+    regions = solution_regions(path)
+    kept, code_seen = [], 0
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        code_seen += 1
+        tags = cell.get("metadata", {}).get("tags", [])
+        name = exercise_name(cell)
+        if name is not None:
+            if substitute:
+                cell.source = regions[name]
+        elif code_seen > 2 and not any(t in SOLUTION_TAGS for t in tags):
+            continue
+        kept.append(cell)
+    nb.cells = kept
+    return nb
+
+
 def run(path, args):
     pin_evcxr_lockfile(path.parent)
     nb = nbformat.read(path, as_version=4)
+    if args.solutions or args.exercises_only:
+        nb = with_solutions(nb, path, substitute=args.solutions)
     nb.cells.append(new_code_cell(SENTINEL))
     client = LateOutputClient(
         nb,
@@ -224,6 +306,13 @@ def run(path, args):
             problems.append(f"{where}: {p}")
         if len(found) > 3:
             problems.append(f"{where}: … and {len(found) - 3} more")
+        tags = cell.get("metadata", {}).get("tags", [])
+        if args.solutions and ("check" in tags or "compare" in tags):
+            text = "".join(output_text(o) for o in cell.get("outputs", []))
+            if "check" in tags and "✓" not in text:
+                problems.append(f"{where}: the worked solution did not pass its checker: {text[:200]!r}")
+            if "compare" in tags and SAME_RUN not in text:
+                problems.append(f"{where}: the worked solution did not reproduce the library's run")
         secs = cell_seconds(cell)
         if args.verbose and secs is not None and cell.source != SENTINEL:
             print(f"    cell {i:>3} {secs:7.1f} s  {first[:70]}")
@@ -233,7 +322,8 @@ def run(path, args):
     if unexecuted and not problems:
         problems.append(f"{len(unexecuted)} code cell(s) were not executed")
 
-    out_dir = ROOT / "target" / "notebooks"
+    sub = "solutions" if args.solutions else ("exercises" if args.exercises_only else "")
+    out_dir = ROOT / "target" / "notebooks" / sub
     out_dir.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, out_dir / path.name)
     return elapsed, problems
@@ -246,12 +336,27 @@ def main():
     parser.add_argument("--timeout", type=int, default=900, help="seconds per cell")
     parser.add_argument("--startup-timeout", type=int, default=300)
     parser.add_argument("-v", "--verbose", action="store_true", help="print each cell's time")
+    parser.add_argument(
+        "--solutions",
+        action="store_true",
+        help="run each lab's exercises with the worked solutions substituted (see the module doc)",
+    )
+    parser.add_argument(
+        "--exercises-only",
+        action="store_true",
+        help="run only each lab's setup and exercise cells, with the attempts (a quick check)",
+    )
     args = parser.parse_args()
     paths = args.notebooks or sorted((ROOT / "notebooks").glob("*.ipynb"))
     if not paths:
         print("notebooks: none found")
         return 1
     mismatches = dependency_mismatches(sorted((ROOT / "notebooks").glob("*.ipynb")))
+    mismatches += [
+        f"{p.name}: {problem}"
+        for p in sorted((ROOT / "notebooks").glob("*.ipynb"))
+        for problem in solution_problems(p)
+    ]
     if mismatches:
         for m in mismatches:
             print(f"notebooks: {m}")

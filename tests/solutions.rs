@@ -124,6 +124,29 @@ fn dyna_q_with_the_solution_model_trains_as_the_library() -> rlbook::Result<()> 
         }
         assert_eq!(student.q(), library.q());
     }
+    // The lab's run: the stochastic chain, where the model's sampler draws, and where Sutton &
+    // Barto's deterministic model plans differently.
+    let config = DynaConfig {
+        planning_steps: 10,
+        ..DynaConfig::default()
+    };
+    let world = rlbook::env::tabular::chain();
+    let (n, na) = (world.n_states(), world.n_actions());
+    let run = |model: Option<Box<dyn rlbook::mbrl::dyna::TabularModel>>| -> rlbook::Result<_> {
+        let mut env = world.clone();
+        let mut agent = DynaQ::for_env(&config, &env)?;
+        if let Some(m) = model {
+            agent = agent.with_model(m);
+        }
+        let rewards = agent.run_steps(&mut env, 3000)?;
+        Ok((rewards, agent.q().clone()))
+    };
+    let library = run(None)?;
+    assert_eq!(run(Some(ch05::my_mle_model(n, na)))?, library);
+    let last_seen = run(Some(Box::new(rlbook::mbrl::dyna::LastSeenModel::new(
+        n, na,
+    ))))?;
+    assert_ne!(last_seen.1, library.1);
     Ok(())
 }
 
