@@ -818,3 +818,29 @@ fn dyna_paused_and_resumed_equals_one_run() {
         "--horizon = given with --resume",
     );
 }
+
+/// A reader that stops early (`rlbook envs | head -1`) ends the listing quietly: no panic on the
+/// broken pipe.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    use std::process::{Command, Stdio};
+    for args in [
+        &["envs"][..],
+        &["figures", "--list"],
+        &["train", "ppo", "--help"],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rlbook"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the rlbook binary runs");
+        // Close the reading end at once: the process has not started printing yet (its start-up
+        // alone takes far longer), so every write meets a closed pipe.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().expect("rlbook ends");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    }
+}

@@ -129,7 +129,28 @@ impl From<rlbook::error::Error> for Failure {
 /// What every command returns.
 type CliResult = std::result::Result<(), Failure>;
 
+/// Restores the default action of SIGPIPE, so that `rlbook envs | head` ends quietly the way a
+/// Unix tool does when its reader goes away, instead of Rust's print macros panicking on the
+/// broken pipe.
+#[cfg(unix)]
+fn quiet_broken_pipe() {
+    const SIGPIPE: i32 = 13;
+    const SIG_DFL: usize = 0;
+    unsafe extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    // SAFETY: `signal` from the C library, called once before any thread starts, with the
+    // default disposition, which installs no Rust handler.
+    unsafe {
+        signal(SIGPIPE, SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn quiet_broken_pipe() {}
+
 fn main() -> ExitCode {
+    quiet_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
