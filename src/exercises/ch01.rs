@@ -5,8 +5,8 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::{
-    failed, passed, random_batch, random_policy, random_rewards, slip_hint, vector_disagreement,
-    CheckReport,
+    failed, norm_disagreement, passed, random_policy_case, random_rewards, slip_hint,
+    vector_disagreement, CheckReport,
 };
 use crate::dist::{Categorical, DiagGaussian};
 use crate::env::Action;
@@ -198,22 +198,11 @@ pub fn check_reinforce_gradient(student: &ReinforceGradientFn) -> CheckReport {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2103);
     let cases = 40;
     for case in 0..cases {
-        let policy = match random_policy(&mut rng, case % 2 == 1) {
-            Ok(p) => p,
-            Err(e) => {
-                return failed(
-                    name,
-                    case + 1,
-                    format!("the checker could not set up a case: {e}"),
-                )
-            }
+        let c = match random_policy_case(&mut rng, name, case, 20) {
+            Ok(c) => c,
+            Err(report) => return report,
         };
-        let n = if case < 2 {
-            1
-        } else {
-            rng.random_range(2..=20)
-        };
-        let (obs, actions) = random_batch(&mut rng, &policy, n);
+        let (policy, obs, actions, n) = (&c.policy, &c.obs, &c.actions, c.n);
         let weights: Vec<f64> = (0..n)
             .map(|_| {
                 if case == 4 {
@@ -223,12 +212,10 @@ pub fn check_reinforce_gradient(student: &ReinforceGradientFn) -> CheckReport {
                 }
             })
             .collect();
-        let expected = policy.grad_weighted_log_prob(&obs, &actions, &weights);
-        let got = student(&policy, &obs, &actions, &weights);
-        let scale = expected.norm().max(1.0);
-        let agrees = got.len() == expected.len() && (&got - &expected).norm() <= 1e-9 * scale;
-        if !agrees {
-            let unweighted = policy.grad_weighted_log_prob(&obs, &actions, &vec![1.0; n]);
+        let expected = policy.grad_weighted_log_prob(obs, actions, &weights);
+        let got = student(policy, obs, actions, &weights);
+        if let Some(why) = norm_disagreement(&got, &expected) {
+            let unweighted = policy.grad_weighted_log_prob(obs, actions, &vec![1.0; n]);
             let slips = [
                 (
                     (&expected / n as f64).as_slice().to_vec(),
@@ -240,18 +227,7 @@ pub fn check_reinforce_gradient(student: &ReinforceGradientFn) -> CheckReport {
                 ),
                 ((-&expected).as_slice().to_vec(), "−ĝ: the sign flipped"),
             ];
-            let kind = if case % 2 == 1 { "Gaussian" } else { "softmax" };
-            let why = vector_disagreement(got.as_slice(), expected.as_slice(), 1e-9)
-                .unwrap_or_else(|| "the norm of the difference is above 1e-9".into());
-            return failed(
-                name,
-                case + 1,
-                format!(
-                    "case {case}: {kind} policy with {} parameters, {n} samples: {why}{}",
-                    policy.n_params(),
-                    slip_hint(got.as_slice(), &slips, 1e-9)
-                ),
-            );
+            return c.failed(name, "samples", why, &got, &slips);
         }
     }
     passed(name, cases)

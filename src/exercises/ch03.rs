@@ -5,7 +5,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::{
-    close, failed, passed, random_batch, random_policy, slip_hint, vector_disagreement, CheckReport,
+    close, failed, norm_disagreement, passed, random_policy_case, setup_failed, CheckReport,
 };
 use crate::pg::trpo::{LineSearch, LineSearchOutcome};
 use crate::policy::MlpPolicy;
@@ -73,36 +73,24 @@ pub fn check_fisher_vector_product(student: &FvpFn) -> CheckReport {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2301);
     let cases = 30;
     for case in 0..cases {
-        let policy = match random_policy(&mut rng, case % 2 == 1) {
-            Ok(p) => p,
-            Err(e) => {
-                return failed(
-                    name,
-                    case + 1,
-                    format!("the checker could not set up a case: {e}"),
-                )
-            }
+        let c = match random_policy_case(&mut rng, name, case, 10) {
+            Ok(c) => c,
+            Err(report) => return report,
         };
-        let n = if case < 2 {
-            1
-        } else {
-            rng.random_range(2..=10)
-        };
-        let (obs, _) = random_batch(&mut rng, &policy, n);
+        let (policy, obs, n) = (&c.policy, &c.obs, c.n);
         let d = policy.n_params();
         let v = if case == 2 {
             DVector::from_fn(d, |i, _| f64::from(u8::from(i == 0)))
         } else {
             DVector::from_fn(d, |_, _| rng.random_range(-1.0..1.0))
         };
-        let fisher = gauss_newton_fisher(&policy, &obs);
+        let fisher = gauss_newton_fisher(policy, obs);
         let expected = &fisher * &v;
-        let got = student(&policy, &obs, &v);
-        let agrees = got.len() == d && (&got - &expected).norm() <= 1e-9 * expected.norm().max(1.0);
-        if !agrees {
+        let got = student(policy, obs, &v);
+        if let Some(why) = norm_disagreement(&got, &expected) {
             // Jᵀ J v / N: the Gauss-Newton form with M = I.
-            let jv = policy.dist_param_jvp(&obs, &v);
-            let jtjv = policy.backprop_dist_grads(&obs, |i, _| {
+            let jv = policy.dist_param_jvp(obs, &v);
+            let jtjv = policy.backprop_dist_grads(obs, |i, _| {
                 jv.column(i).iter().map(|x| x / n as f64).collect()
             });
             let slips = [
@@ -116,17 +104,7 @@ pub fn check_fisher_vector_product(student: &FvpFn) -> CheckReport {
                 ),
                 ((-&expected).as_slice().to_vec(), "−F v: the sign flipped"),
             ];
-            let kind = if case % 2 == 1 { "Gaussian" } else { "softmax" };
-            let why = vector_disagreement(got.as_slice(), expected.as_slice(), 1e-9)
-                .unwrap_or_else(|| "the norm of the difference is above 1e-9".into());
-            return failed(
-                name,
-                case + 1,
-                format!(
-                    "case {case}: {kind} policy with {d} parameters, {n} states: {why}{}",
-                    slip_hint(got.as_slice(), &slips, 1e-9)
-                ),
-            );
+            return c.failed(name, "states", why, &got, &slips);
         }
     }
     passed(name, cases)
@@ -194,13 +172,7 @@ pub fn check_line_search(student: &LineSearchFn) -> CheckReport {
             });
         let expected = match expected {
             Ok(o) => o,
-            Err(e) => {
-                return failed(
-                    name,
-                    case + 1,
-                    format!("the checker could not set up a case: {e}"),
-                )
-            }
+            Err(e) => return setup_failed(name, case, e),
         };
         let got = student(&theta_old, &step, &search, &mut |t| gain_kl(t));
         let theta_agrees = got.theta.len() == d

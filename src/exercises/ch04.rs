@@ -135,20 +135,40 @@ pub fn check_clipped_policy_loss(student: impl Fn(f64, f64, f64) -> (f64, f64)) 
                 "min(r Â, clip(r) Â) without the minus: that is the objective, not the loss",
             ),
         ];
-        return failed(
+        return pair_failed(
             name,
-            case + 1,
-            format!(
-                "case {case}: r = {r}, Â = {adv}, ε = {eps}: yours ({}, {}), expected ({}, {}){}",
-                got.0,
-                got.1,
-                expected.0,
-                expected.1,
-                slip_hint(&[got.0, got.1], &slips, 1e-12)
-            ),
+            case,
+            &format!("r = {r}, Â = {adv}, ε = {eps}"),
+            got,
+            expected,
+            &slips,
         );
     }
     passed(name, cases.len())
+}
+
+/// The report of a `(loss, gradient)` answer that disagrees in case `case`, described by
+/// `context`, naming the first slip it matches to 1e-12.
+fn pair_failed(
+    name: &str,
+    case: usize,
+    context: &str,
+    got: (f64, f64),
+    expected: (f64, f64),
+    slips: &[(Vec<f64>, &str)],
+) -> CheckReport {
+    failed(
+        name,
+        case + 1,
+        format!(
+            "case {case}: {context}: yours ({}, {}), expected ({}, {}){}",
+            got.0,
+            got.1,
+            expected.0,
+            expected.1,
+            slip_hint(&[got.0, got.1], slips, 1e-12)
+        ),
+    )
 }
 
 /// Checks a student's PPO value loss and its gradient, `(V, V_old, R, clip) ↦ (ℓ, ∂ℓ/∂V)`:
@@ -224,18 +244,13 @@ pub fn check_clipped_value_loss(
                 "the gradient V − R even where the clipped term is the larger",
             ),
         ];
-        return failed(
+        return pair_failed(
             name,
-            case + 1,
-            format!(
-                "case {case}: V = {v}, V_old = {v_old}, R = {target}, clip {clip:?}: yours ({}, {}), \
-                 expected ({}, {}){}",
-                got.0,
-                got.1,
-                expected.0,
-                expected.1,
-                slip_hint(&[got.0, got.1], &slips, 1e-12)
-            ),
+            case,
+            &format!("V = {v}, V_old = {v_old}, R = {target}, clip {clip:?}"),
+            got,
+            expected,
+            &slips,
         );
     }
     passed(name, cases.len())

@@ -4,11 +4,21 @@ use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::{all_close, failed, passed, slip_hint, CheckReport};
+use super::{
+    all_close, case_failure, passed, random_block_count, setup_failed, slip_hint, CheckReport,
+};
 use crate::env::tabular::FiniteMdp;
 use crate::exact::q_from_v;
 use crate::mbrl::itervaml::{itervaml_step, IterVamlStepFn};
 use crate::mbrl::model_class::{BlockClass, TransitionCounts};
+
+/// The sizes of a random case: `n ∈ 3..=12` states, `na ∈ 1..=3` actions and `k` blocks (the
+/// tabular class on even cases, a random aggregation on odd ones).
+fn random_sizes(rng: &mut Xoshiro256PlusPlus, case: usize) -> (usize, usize, usize) {
+    let n = rng.random_range(3..=12);
+    let na = rng.random_range(1..=3);
+    (n, na, random_block_count(rng, case, n))
+}
 
 /// The signature of a student's VAML loss: `(model, data, φ, B)` ↦
 /// `(1/n) Σ_{x,a,x'} n(x, a, x') sup_{‖w‖ ≤ B} |wᵀ(φ(x') − E_{P̂}[φ(X')|x,a])|²`, with the
@@ -31,13 +41,7 @@ pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
     let name = "VAML loss".to_string();
     let cases = 60;
     for case in 0..cases {
-        let n = rng.random_range(3..=12);
-        let na = rng.random_range(1..=3);
-        let k = if case % 2 == 0 {
-            n
-        } else {
-            rng.random_range(1..=n)
-        };
+        let (n, na, k) = random_sizes(&mut rng, case);
         let d = rng.random_range(1..=5);
         let phi = DMatrix::from_fn(n, d, |_, _| rng.random_range(-1.0..1.0));
         let b = rng.random_range(0.5..3.0);
@@ -84,13 +88,7 @@ pub fn check_vaml_loss(student: &VamlLossFn) -> CheckReport {
         })();
         let (got, expected, total, hint) = match outcome {
             Ok(v) => v,
-            Err(e) => {
-                return CheckReport {
-                    exercise: name,
-                    cases: case + 1,
-                    first_failure: Some(format!("the checker could not set up a case: {e}")),
-                }
-            }
+            Err(e) => return setup_failed(&name, case, e),
         };
         let agrees = (got - expected).abs() <= 1e-9 * expected.abs().max(1.0);
         if !agrees {
@@ -130,13 +128,7 @@ pub fn check_itervaml_step(student: &IterVamlStepFn) -> CheckReport {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2601);
     let cases = 40;
     for case in 0..cases {
-        let n = rng.random_range(3..=12);
-        let na = rng.random_range(1..=3);
-        let k = if case % 2 == 0 {
-            n
-        } else {
-            rng.random_range(1..=n)
-        };
+        let (n, na, k) = random_sizes(&mut rng, case);
         let per_pair = rng.random_range(1..=6);
         let q = if case < 2 {
             DMatrix::zeros(n, na)
@@ -211,16 +203,10 @@ pub fn check_itervaml_step(student: &IterVamlStepFn) -> CheckReport {
                 slip_hint(got.q.as_slice(), &slips, 1e-9)
             )))
         })();
-        let why = match outcome {
-            Ok(None) => continue,
-            Ok(Some(why)) => why,
-            Err(e) => format!("the checker could not set up a case: {e}"),
-        };
-        return failed(
-            name,
-            case + 1,
-            format!("case {case}: {n} states, {na} actions, {k} blocks, {per_pair} samples per pair: {why}"),
-        );
+        let context = format!("{n} states, {na} actions, {k} blocks, {per_pair} samples per pair");
+        if let Some(report) = case_failure(name, case, &context, outcome) {
+            return report;
+        }
     }
     passed(name, cases)
 }

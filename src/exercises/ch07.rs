@@ -4,10 +4,29 @@ use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::{failed, passed, CheckReport};
+use super::{case_failure, passed, random_block_count, setup_failed, CheckReport};
 use crate::env::tabular::FiniteMdp;
 use crate::exact::{policy_evaluation, q_from_v};
 use crate::mbrl::paml::{PamlGradientFn, SoftmaxBlockModel};
+
+/// A random case of a PAML checker: `(n, na, γ, k, model logits, z)` — `n` states (3 to
+/// `max_n`), `na` actions (2 or 3), the discount `γ ∈ [0.5, 0.95)`, `k` blocks, the model's
+/// logits (one vector of `k` for each pair, entries in `[−2, 2)`) and the policy's logits `z`
+/// (entries in `[−1.5, 1.5)`).
+fn random_paml_case(rng: &mut Xoshiro256PlusPlus, case: usize, max_n: usize) -> PamlCase {
+    let n = rng.random_range(3..=max_n);
+    let na = rng.random_range(2..=3);
+    let gamma = rng.random_range(0.5..0.95);
+    let k = random_block_count(rng, case, n);
+    let logits: Vec<DVector<f64>> = (0..n * na)
+        .map(|_| DVector::from_fn(k, |_, _| rng.random_range(-2.0..2.0)))
+        .collect();
+    let z = DMatrix::from_fn(n, na, |_, _| rng.random_range(-1.5..1.5));
+    (n, na, gamma, k, logits, z)
+}
+
+/// A PAML case as [`random_paml_case`] draws it.
+type PamlCase = (usize, usize, f64, usize, Vec<DVector<f64>>, DMatrix<f64>);
 
 /// A student's PAML loss: `(true MDP, model MDP, π) ↦ ‖∇_z J_P(π) − ∇_z J_P̂(π)‖²` for a
 /// tabular softmax policy with logits `z` (the model MDP has the true rewards, discount and start).
@@ -30,18 +49,7 @@ pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
     let name = "PAML loss".to_string();
     let cases = 40;
     for case in 0..cases {
-        let n = rng.random_range(3..=10);
-        let na = rng.random_range(2..=3);
-        let gamma = rng.random_range(0.5..0.95);
-        let k = if case % 2 == 0 {
-            n
-        } else {
-            rng.random_range(1..=n)
-        };
-        let logits: Vec<DVector<f64>> = (0..n * na)
-            .map(|_| DVector::from_fn(k, |_, _| rng.random_range(-2.0..2.0)))
-            .collect();
-        let z = DMatrix::from_fn(n, na, |_, _| rng.random_range(-1.5..1.5));
+        let (n, na, gamma, k, logits, z) = random_paml_case(&mut rng, case, 10);
         let outcome = (|| -> crate::Result<(f64, f64, String)> {
             let mdp = crate::env::tabular::FiniteMdp::random(n, na, gamma, 4000 + case as u64)?;
             let class = BlockClass::contiguous(n, k)?;
@@ -114,13 +122,7 @@ pub fn check_paml_loss(student: &PamlLossFn) -> CheckReport {
         })();
         let (got, expected, hint) = match outcome {
             Ok(v) => v,
-            Err(e) => {
-                return CheckReport {
-                    exercise: name,
-                    cases: case + 1,
-                    first_failure: Some(format!("the checker could not set up a case: {e}")),
-                }
-            }
+            Err(e) => return setup_failed(&name, case, e),
         };
         // Relative 1e-9, with an absolute floor at 1e-15 for losses that are nearly 0 (a NaN
         // agrees with nothing).
@@ -249,18 +251,7 @@ pub fn check_paml_gradient(student: &PamlGradientFn) -> CheckReport {
     let flat =
         |g: &[DVector<f64>]| -> Vec<f64> { g.iter().flat_map(|r| r.iter().copied()).collect() };
     for case in 0..cases {
-        let n = rng.random_range(3..=8);
-        let na = rng.random_range(2..=3);
-        let gamma = rng.random_range(0.5..0.95);
-        let k = if case % 2 == 0 {
-            n
-        } else {
-            rng.random_range(1..=n)
-        };
-        let logits: Vec<DVector<f64>> = (0..n * na)
-            .map(|_| DVector::from_fn(k, |_, _| rng.random_range(-2.0..2.0)))
-            .collect();
-        let z = DMatrix::from_fn(n, na, |_, _| rng.random_range(-1.5..1.5));
+        let (n, na, gamma, k, logits, z) = random_paml_case(&mut rng, case, 8);
         let outcome = (|| -> crate::Result<Option<String>> {
             let mdp = FiniteMdp::random(n, na, gamma, 6000 + case as u64)?;
             let class = BlockClass::contiguous(n, k)?;
@@ -335,16 +326,10 @@ pub fn check_paml_gradient(student: &PamlGradientFn) -> CheckReport {
                 "‖yours − expected‖ = {diff:.3e} against ‖∂L/∂w‖ = {norm:.3e}{hint}"
             )))
         })();
-        let why = match outcome {
-            Ok(None) => continue,
-            Ok(Some(why)) => why,
-            Err(e) => format!("the checker could not set up a case: {e}"),
-        };
-        return failed(
-            name,
-            case + 1,
-            format!("case {case}: {n} states, {na} actions, {k} blocks, γ = {gamma:.3}: {why}"),
-        );
+        let context = format!("{n} states, {na} actions, {k} blocks, γ = {gamma:.3}");
+        if let Some(report) = case_failure(name, case, &context, outcome) {
+            return report;
+        }
     }
     passed(name, cases)
 }

@@ -158,6 +158,136 @@ pub(crate) fn passed(exercise: &str, cases: usize) -> CheckReport {
     }
 }
 
+/// The report of a checker that could not build case `case` (numbered from 0): the library
+/// refused the inputs it drew, `e` says why.
+pub(crate) fn setup_failed(exercise: &str, case: usize, e: impl std::fmt::Display) -> CheckReport {
+    failed(
+        exercise,
+        case + 1,
+        format!("the checker could not set up a case: {e}"),
+    )
+}
+
+/// The report for case `case` of a checker whose case returns `Ok(None)` when the student's
+/// answer agrees and `Ok(Some(why))` when it does not: `None` to go on to the next case, or a
+/// failed report `"case {case}: {context}: {why}"` (the setup failure if the case returned an
+/// error).
+pub(crate) fn case_failure(
+    exercise: &str,
+    case: usize,
+    context: &str,
+    outcome: crate::Result<Option<String>>,
+) -> Option<CheckReport> {
+    let why = match outcome {
+        Ok(None) => return None,
+        Ok(Some(why)) => why,
+        Err(e) => format!("the checker could not set up a case: {e}"),
+    };
+    Some(failed(
+        exercise,
+        case + 1,
+        format!("case {case}: {context}: {why}"),
+    ))
+}
+
+/// The number of blocks of case `case`'s state aggregation over `n` states: `n` (the tabular
+/// class) on even cases, a draw from `1..=n` on odd ones.
+pub(crate) fn random_block_count(rng: &mut Xoshiro256PlusPlus, case: usize, n: usize) -> usize {
+    if case.is_multiple_of(2) {
+        n
+    } else {
+        rng.random_range(1..=n)
+    }
+}
+
+/// Where a parameter-vector answer departs from the expected one in norm (relative 1e-9,
+/// absolute below norm 1; a wrong length or a NaN counts), described as
+/// [`vector_disagreement`] does, or `None` if it agrees.
+pub(crate) fn norm_disagreement(
+    got: &nalgebra::DVector<f64>,
+    expected: &nalgebra::DVector<f64>,
+) -> Option<String> {
+    let agrees =
+        got.len() == expected.len() && (got - expected).norm() <= 1e-9 * expected.norm().max(1.0);
+    if agrees {
+        return None;
+    }
+    Some(
+        vector_disagreement(got.as_slice(), expected.as_slice(), 1e-9)
+            .unwrap_or_else(|| "the norm of the difference is above 1e-9".into()),
+    )
+}
+
+/// Case `case` of a checker on random policies: the policy, its observations (columns) and the
+/// actions sampled at them.
+pub(crate) struct PolicyCase {
+    /// The case's number, from 0.
+    pub case: usize,
+    /// A [`random_policy`]: Gaussian on odd cases, softmax on even ones.
+    pub policy: crate::policy::MlpPolicy,
+    /// `"Gaussian"` or `"softmax"`, for the report.
+    pub kind: &'static str,
+    /// The number of observations: 1 in the first two cases, 2 to the checker's maximum after.
+    pub n: usize,
+    /// The observations, one a column.
+    pub obs: nalgebra::DMatrix<f64>,
+    /// An action sampled from the policy at each observation.
+    pub actions: Vec<crate::env::Action>,
+}
+
+/// Draws case `case` of a checker on random policies, with at most `max_n` observations, or the
+/// report of the checker's own failure if the policy cannot be built.
+pub(crate) fn random_policy_case(
+    rng: &mut Xoshiro256PlusPlus,
+    exercise: &str,
+    case: usize,
+    max_n: usize,
+) -> Result<PolicyCase, CheckReport> {
+    let gaussian = case % 2 == 1;
+    let policy = random_policy(rng, gaussian).map_err(|e| setup_failed(exercise, case, e))?;
+    let n = if case < 2 {
+        1
+    } else {
+        rng.random_range(2..=max_n)
+    };
+    let (obs, actions) = random_batch(rng, &policy, n);
+    Ok(PolicyCase {
+        case,
+        policy,
+        kind: if gaussian { "Gaussian" } else { "softmax" },
+        n,
+        obs,
+        actions,
+    })
+}
+
+impl PolicyCase {
+    /// The report of a parameter-vector answer `got` that disagrees (`why`), naming the first
+    /// slip it matches to 1e-9: `"case {case}: {kind} policy with {P} parameters, {n} {what}:
+    /// {why}"` (`what` names the observations, e.g. `"samples"`).
+    pub(crate) fn failed(
+        &self,
+        exercise: &str,
+        what: &str,
+        why: String,
+        got: &nalgebra::DVector<f64>,
+        slips: &[(Vec<f64>, &str)],
+    ) -> CheckReport {
+        let case = self.case;
+        failed(
+            exercise,
+            case + 1,
+            format!(
+                "case {case}: {} policy with {} parameters, {} {what}: {why}{}",
+                self.kind,
+                self.policy.n_params(),
+                self.n,
+                slip_hint(got.as_slice(), slips, 1e-9)
+            ),
+        )
+    }
+}
+
 /// A small random policy for the score-function checkers: softmax over 2–4 actions or a diagonal
 /// Gaussian over 1–2 dimensions, 1–4 observation dimensions, no hidden layer or one of 3 tanh
 /// units, every parameter drawn from `[−1, 1)` (so the policy is far from uniform).
