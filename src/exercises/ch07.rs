@@ -7,7 +7,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use super::{case_failure, passed, random_block_count, setup_failed, CheckReport};
 use crate::env::tabular::FiniteMdp;
 use crate::exact::{policy_evaluation, q_from_v};
-use crate::mbrl::paml::{PamlGradientFn, SoftmaxBlockModel};
+use crate::mbrl::paml::{through_softmax, PamlAdjoint, PamlGradientFn, SoftmaxBlockModel};
 
 /// A random case of a PAML checker: `(n, na, γ, k, model logits, z)` — `n` states (3 to
 /// `max_n`), `na` actions (2 or 3), the discount `γ ∈ [0.5, 0.95)`, `k` blocks, the model's
@@ -165,69 +165,23 @@ fn gradient_with_slip(
     target: &DMatrix<f64>,
     slip: DroppedTerm,
 ) -> crate::Result<Vec<DVector<f64>>> {
-    use crate::exact::{policy_matrix_and_reward, state_visitation};
-    let model_mdp = model.to_mdp(mdp)?;
-    let (n, na, gamma) = (mdp.n_states(), mdp.n_actions(), mdp.gamma());
-    let class = model.class();
-    let v = policy_evaluation(&model_mdp, pi)?;
-    let q = q_from_v(&model_mdp, &v)?;
-    let eta = state_visitation(&model_mdp, pi)?;
-    let g = DMatrix::from_fn(n, na, |x, a| eta[x] * pi[(x, a)] * (q[(x, a)] - v[x]));
-    let c = (&g - target) * 2.0;
-    let alpha = DVector::from_fn(n, |x, _| {
-        (0..na)
-            .map(|a| c[(x, a)] * pi[(x, a)] * (q[(x, a)] - v[x]))
-            .sum()
-    });
-    let beta = DMatrix::from_fn(n, na, |x, a| c[(x, a)] * pi[(x, a)] * eta[x]);
-    let mut rho = DVector::from_fn(n, |y, _| -beta.row(y).sum());
-    for x in 0..n {
-        for a in 0..na {
-            for y in 0..n {
-                rho[y] += gamma * beta[(x, a)] * model_mdp.p(x, a, y);
-            }
-        }
-    }
-    let (p_pi, _) = policy_matrix_and_reward(&model_mdp, pi)?;
-    let m = DMatrix::identity(n, n) - gamma * p_pi;
+    let terms = PamlAdjoint::new(model, mdp, pi, target)?;
+    let n = mdp.n_states();
+    let solve =
+        |m: DMatrix<f64>, b: &DVector<f64>| m.lu().solve(b).unwrap_or_else(|| DVector::zeros(n));
     let u = match slip {
         DroppedTerm::Visitation => DVector::zeros(n),
-        _ => m
-            .clone()
-            .lu()
-            .solve(&alpha)
-            .unwrap_or_else(|| DVector::zeros(n)),
+        _ => solve(terms.m.clone(), &terms.alpha),
     };
     let w_adj = match slip {
         DroppedTerm::Value => DVector::zeros(n),
-        _ => m
-            .transpose()
-            .lu()
-            .solve(&rho)
-            .unwrap_or_else(|| DVector::zeros(n)),
+        _ => solve(terms.m.transpose(), &terms.rho),
     };
-    Ok((0..n * na)
-        .map(|i| {
-            let (x, a) = (i / na, i % na);
-            let mut h = DVector::zeros(class.n_blocks());
-            let mut size = vec![0.0; class.n_blocks()];
-            for y in 0..n {
-                let d_p =
-                    gamma * (beta[(x, a)] * v[y] + pi[(x, a)] * (eta[x] * u[y] + w_adj[x] * v[y]));
-                h[class.block_of(y)] += d_p;
-                size[class.block_of(y)] += 1.0;
-            }
-            for (hk, s) in h.iter_mut().zip(&size) {
-                *hk /= s;
-            }
-            if slip == DroppedTerm::SoftmaxJacobian {
-                return h;
-            }
-            let qx = model.q(x, a);
-            let mean = qx.dot(&h);
-            qx.zip_map(&h, |qk, hk| qk * (hk - mean))
-        })
-        .collect())
+    let h = terms.block_gradient(model, mdp, pi, &u, &w_adj);
+    if slip == DroppedTerm::SoftmaxJacobian {
+        return Ok(h);
+    }
+    Ok(through_softmax(model, h))
 }
 
 /// Checks a student's PAML loss and its gradient in the model's logits,
