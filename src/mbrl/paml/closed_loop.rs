@@ -116,7 +116,6 @@ impl<'a> ClosedLoop<'a> {
         }
     }
 
-    // ANCHOR: closed_loop
     /// The closed loop of `planner` from the initial logits of `seed`: every outer iteration
     /// (1) fits the model (PAML: [`fit_paml`](super::fit_paml) to the target `∇_z J(π)`, warm-started, at most
     /// [`PAML_FIT_STEPS`] steps, [`PAML_FIRST_FIT_STEPS`] for the first), (2) takes
@@ -126,6 +125,7 @@ impl<'a> ClosedLoop<'a> {
         self.run_with(planner, iterations, seed, &paml_loss_and_gradient)
     }
 
+    // ANCHOR: closed_loop
     /// [`ClosedLoop::run`] with PAML's fits made by [`fit_paml_with`] on `loss_and_gradient` in
     /// place of [`paml_loss_and_gradient`] (only [`Planner::Paml`] uses it).
     pub fn run_with(

@@ -390,7 +390,9 @@ impl PamlAdjoint {
             .collect()
     }
 }
+// ANCHOR_END: paml_gradient_adjoint
 
+// ANCHOR: paml_gradient_softmax
 /// `∂L/∂w_{x,a,k} = q_k (h_k − qᵀh)` for every pair, from `h = ∂L/∂q` (the softmax's Jacobian).
 pub(crate) fn through_softmax(
     model: &SoftmaxBlockModel,
@@ -446,7 +448,7 @@ pub fn paml_loss_and_gradient(
     let h = terms.block_gradient(model, mdp, pi, &u, &w_adj);
     Ok((terms.loss, through_softmax(model, h)))
 }
-// ANCHOR_END: paml_gradient_adjoint
+// ANCHOR_END: paml_gradient_softmax
 
 /// How [`fit_paml`] runs gradient descent on the logits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -511,7 +513,6 @@ pub type PamlGradientFn = dyn Fn(
     &DMatrix<f64>,
 ) -> Result<(f64, Vec<DVector<f64>>)>;
 
-// ANCHOR: fit_paml
 /// PAML by gradient descent on the logits from `start`, with a backtracking (Armijo) line search:
 /// from the step `t` (at first `initial_step`), halve `t` until
 /// `L(w − t∇L) ≤ L(w) − ½ t ‖∇L‖²`, take the step, and try `2t` next. Every accepted step
@@ -554,6 +555,7 @@ pub fn fit_paml_with(
         }
         Ok((loss, grad))
     };
+    // ANCHOR: fit_paml
     let mut model = start.clone();
     let (mut loss, mut grad) = evaluate(&model)?;
     let mut losses = vec![loss];
@@ -598,5 +600,5 @@ pub fn fit_paml_with(
         evaluations,
         stop,
     })
+    // ANCHOR_END: fit_paml
 }
-// ANCHOR_END: fit_paml
