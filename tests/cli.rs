@@ -305,19 +305,7 @@ fn bad_arguments_give_one_clear_line() {
         ),
     ];
     for (args, needle) in cases {
-        let o = rlbook(args);
-        let err = stderr(&o);
-        assert!(!o.status.success(), "{args:?} should fail");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-        assert_eq!(
-            err.trim_end().lines().count(),
-            1,
-            "{args:?}: one line, got {err:?}"
-        );
-        assert!(
-            err.contains(needle),
-            "{args:?}: {err:?} should mention {needle:?}"
-        );
+        assert_refused(args, needle);
     }
 }
 
