@@ -167,6 +167,13 @@ def chapters(summary_md):
     return out
 
 
+def browser_favicon_request(ev):
+    """Whether a DevTools event is about the site-root /favicon.ico Chromium requests on its own."""
+    p = ev.get("params", {})
+    url = (p.get("response") or {}).get("url") or (p.get("entry") or {}).get("url") or ""
+    return urlsplit(url).path == "/favicon.ico"
+
+
 def check_page(cdp, url, rel):
     """Loads one page; returns its failures and its number of formulas."""
     failures = []
@@ -181,6 +188,10 @@ def check_page(cdp, url, rel):
     requests = {}
     for ev in cdp.events:
         m, p = ev["method"], ev.get("params", {})
+        # A page without an icon link (toc.html) makes Chromium ask for /favicon.ico by itself,
+        # sooner or later after the load: that request is the browser's, not the book's.
+        if browser_favicon_request(ev):
+            continue
         if m == "Network.requestWillBeSent":
             requests[p["requestId"]] = p["request"]["url"]
         elif m == "Network.responseReceived" and p["response"]["status"] >= 400:
