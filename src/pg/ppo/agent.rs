@@ -17,7 +17,7 @@ use super::loss::{
 };
 use super::run::{PpoLog, PpoRun, TrainedPolicy};
 use crate::env::normalize::{RewardScale, RunningNorm};
-use crate::env::{self, Action, VecEnv};
+use crate::env::{self, Action, VecEnv, VecStep};
 use crate::error::{Error, Result};
 use crate::nn::Activation;
 use crate::optim::{clip_grad_norm, linear_anneal, Adam};
@@ -40,11 +40,20 @@ use crate::value::ValueFunction;
 /// ```
 pub struct Ppo {
     pub(super) state: PpoState,
+    scratch: RolloutScratch,
     pub(super) envs: VecEnv,
     pub(super) buffer: RolloutBuffer,
     pub(super) policy_loss: PolicyLoss,
     pub(super) value_loss: ValueLoss,
     pub(super) running_since: Instant,
+}
+
+/// What one rollout step reuses instead of allocating: the observations the networks see, the
+/// actions drawn, and what the envs report.
+struct RolloutScratch {
+    obs: DMatrix<f64>,
+    actions: Vec<Action>,
+    step: VecStep,
 }
 
 /// Reinitializes every layer with Gaussian `N(0, 1/fan_in)` weights and zero biases (the
@@ -122,8 +131,14 @@ impl Ppo {
             PolicyObjective::Clipped => clipped_loss_and_grad,
             PolicyObjective::AdaptiveKl => surrogate_loss_and_grad,
         };
+        let scratch = RolloutScratch {
+            obs: DMatrix::zeros(obs_dim, state.config.num_envs),
+            actions: Vec::with_capacity(state.config.num_envs),
+            step: VecStep::default(),
+        };
         Ppo {
             state,
+            scratch,
             envs,
             buffer,
             policy_loss,
@@ -214,36 +229,33 @@ impl Ppo {
     fn rollout(&mut self) -> Result<(Vec<f64>, Vec<f64>)> {
         let s = &mut self.state;
         let buf = &mut self.buffer;
-        let (n_envs, n_steps) = (buf.n_envs, buf.n_steps);
-        let obs_dim = buf.obs.nrows();
+        let (obs, step) = (&mut self.scratch.obs, &mut self.scratch.step);
         let (mut finished_returns, mut finished_lengths) = (Vec::new(), Vec::new());
         buf.truncated_finals.clear();
-        for t in 0..n_steps {
-            let raw = DMatrix::from_column_slice(obs_dim, n_envs, self.envs.obs());
+        for t in 0..buf.n_steps {
+            obs.copy_from_slice(self.envs.obs());
             if let Some(norm) = s.obs_norm.as_mut() {
-                norm.update(&raw);
+                norm.update(&*obs);
+                obs.column_iter_mut()
+                    .for_each(|mut c| norm.apply_in_place(c.as_mut_slice()));
             }
-            let obs = s
-                .obs_norm
-                .as_ref()
-                .map_or_else(|| raw.clone(), |n| n.apply(&raw));
-            let dists = s.policy.dists(&obs);
-            let v = s.value.predict(&obs);
-            let acts: Vec<Action> = dists.iter().map(|d| d.sample(&mut s.rng)).collect();
-            let step = self.envs.step(&acts)?;
-            let scaled = s
+            let dists = s.policy.dists(&*obs);
+            let acts = &mut self.scratch.actions;
+            acts.clear();
+            acts.extend(dists.iter().map(|d| d.sample(&mut s.rng)));
+            self.envs.step_into(acts, step)?;
+            let learned = s
                 .reward_scale
                 .as_mut()
                 .map(|rs| rs.scale(&step.rewards, &step.terminated));
-            for e in 0..n_envs {
+            for (e, dist) in dists.into_iter().enumerate() {
                 let k = buf.index(e, t);
                 buf.obs.set_column(k, &obs.column(e));
-                buf.log_probs[k] = dists[e].log_prob(&acts[e]);
-                buf.old_dists[k] = dists[e].clone();
+                buf.log_probs[k] = dist.log_prob(&acts[e]);
+                buf.old_dists[k] = dist;
                 buf.actions[k] = acts[e].clone();
-                buf.rewards[k] = scaled.as_ref().map_or(step.rewards[e], |r| r[e]);
-                buf.values[k] = v[e];
-                buf.ends[k] = step.terminated[e] || step.truncated[e];
+                buf.rewards[k] = learned.as_ref().map_or(step.rewards[e], |r| r[e]);
+                buf.ends[k] = step.done(e);
                 buf.terminated[k] = step.terminated[e];
                 s.episode_return[e] += step.rewards[e];
                 s.episode_length[e] += 1;
@@ -265,6 +277,9 @@ impl Ppo {
                 }
             }
         }
+        // V_old of every sample in one pass: the critic does not change during the rollout, and
+        // each column of a network's output depends on its own input column alone.
+        buf.values = s.value.predict(&buf.obs);
         s.env_steps += buf.len();
         Ok((finished_returns, finished_lengths))
     }
