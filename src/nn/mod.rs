@@ -67,6 +67,11 @@ impl Activation {
     }
 }
 
+/// The batch size from which [`Mlp::forward`] splits its columns across two threads: below it,
+/// handing half the batch to another thread costs more than the half saves, so the acting batches
+/// of a rollout (one column per env) stay on one thread.
+pub const PARALLEL_COLUMNS: usize = 256;
+
 /// One dense layer `z = W x + b` followed by an activation.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Dense {
@@ -223,7 +228,28 @@ impl Mlp {
     }
 
     /// `Y = f(X)` for a batch `X` (`in_dim × batch`).
+    ///
+    /// A batch of [`PARALLEL_COLUMNS`] or more is split in two halves of columns computed on two
+    /// threads: each output column depends on its own input column alone, through the same
+    /// products in the same order, so the result is bitwise the same for any thread count.
     pub fn forward(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = x.ncols();
+        if n < PARALLEL_COLUMNS || rayon::current_num_threads() < 2 {
+            return self.forward_serial(x);
+        }
+        let half = n / 2;
+        let (left, right) = rayon::join(
+            || self.forward_serial(&x.columns(0, half).into_owned()),
+            || self.forward_serial(&x.columns(half, n - half).into_owned()),
+        );
+        let mut y = DMatrix::zeros(self.out_dim(), n);
+        y.columns_mut(0, half).copy_from(&left);
+        y.columns_mut(half, n - half).copy_from(&right);
+        y
+    }
+
+    /// [`Mlp::forward`] on the calling thread alone.
+    fn forward_serial(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut a = x.clone();
         for layer in &self.layers {
             a = Self::affine(layer, &a);

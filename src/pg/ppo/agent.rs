@@ -393,12 +393,21 @@ impl Ppo {
     }
     // ANCHOR_END: adapt_beta
 
-    // ANCHOR: ppo
     /// One PPO update: roll out, bootstrap, GAE, epochs of minibatch steps, log.
     ///
     /// Stops with [`Error::NonFinite`] naming the quantity (observation or reward, parameter)
     /// and the update; the run cannot continue after an error (the envs have moved on).
     pub fn update(&mut self) -> Result<&PpoLog> {
+        // The update runs on a worker of rayon's pool, so that each minibatch's `rayon::join`
+        // of the actor and the critic is a hand-off between workers, not a wake-up of a thread
+        // waiting outside the pool.
+        rayon::scope(|_| self.run_update())?;
+        Ok(self.state.logs.last().expect("just pushed"))
+    }
+
+    // ANCHOR: ppo
+    /// The update's steps, top to bottom.
+    fn run_update(&mut self) -> Result<()> {
         let iteration = self.state.iteration;
         let config = &self.state.config;
         let lr = if config.anneal_lr {
@@ -450,7 +459,7 @@ impl Ppo {
         };
         self.state.iteration += 1;
         self.state.logs.push(log);
-        Ok(self.state.logs.last().expect("just pushed"))
+        Ok(())
     }
 }
 // ANCHOR_END: ppo
