@@ -124,7 +124,7 @@ fn checkpoint_params(dir: &TempDir) -> serde_json::Value {
 
 #[test]
 fn thread_count_does_not_change_results() {
-    let runs: [&[&str]; 4] = [
+    let runs: [&[&str]; 5] = [
         &[
             "reinforce",
             "--iters",
@@ -137,6 +137,7 @@ fn thread_count_does_not_change_results() {
         &["npg", "--iters", "3", "--seed", "5"],
         &["trpo", "--env", "pendulum", "--iters", "3", "--seed", "5"],
         &["ppo", "--steps", "1536", "--seed", "5"],
+        &["ppo", "--env", "pendulum", "--steps", "6144", "--seed", "5"],
     ];
     for (k, args) in runs.iter().enumerate() {
         let one = TempDir::new(&format!("ckpt-threads1-{k}"));
