@@ -29,11 +29,22 @@ pub struct Categorical {
 impl Categorical {
     /// From logits, with the log-sum-exp computed stably.
     pub fn from_logits(logits: &[f64]) -> Self {
+        let mut c = Categorical {
+            log_probs: Vec::with_capacity(logits.len()),
+            probs: Vec::with_capacity(logits.len()),
+        };
+        c.set_logits(logits);
+        c
+    }
+
+    /// Becomes the distribution of `logits` ([`Categorical::from_logits`]), reusing its storage.
+    pub fn set_logits(&mut self, logits: &[f64]) {
         let max = logits.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let lse = max + logits.iter().map(|z| (z - max).exp()).sum::<f64>().ln();
-        let log_probs: Vec<f64> = logits.iter().map(|z| z - lse).collect();
-        let probs = log_probs.iter().map(|l| l.exp()).collect();
-        Categorical { log_probs, probs }
+        self.log_probs.clear();
+        self.log_probs.extend(logits.iter().map(|z| z - lse));
+        self.probs.clear();
+        self.probs.extend(self.log_probs.iter().map(|l| l.exp()));
     }
 
     /// Number of categories.
@@ -79,22 +90,36 @@ impl Categorical {
     }
 
     // ANCHOR: softmax_score
-    /// Score with respect to the logits: `∂ log p_a / ∂z = e_a − p`.
-    pub fn grad_log_prob(&self, a: usize) -> Vec<f64> {
-        let mut g: Vec<f64> = self.probs.iter().map(|p| -p).collect();
+    /// Score with respect to the logits, `∂ log p_a / ∂z = e_a − p`, written into `g` (one entry
+    /// per category).
+    pub fn grad_log_prob_into(&self, a: usize, g: &mut [f64]) {
+        for (g, p) in g.iter_mut().zip(&self.probs) {
+            *g = -p;
+        }
         g[a] += 1.0;
-        g
     }
     // ANCHOR_END: softmax_score
 
-    /// `∂H/∂z_i = −p_i (log p_i + H)`.
-    pub fn grad_entropy(&self) -> Vec<f64> {
+    /// The score `e_a − p` as a new vector ([`Categorical::grad_log_prob_into`]).
+    pub fn grad_log_prob(&self, a: usize) -> Vec<f64> {
+        let mut g = vec![0.0; self.n()];
+        self.grad_log_prob_into(a, &mut g);
+        g
+    }
+
+    /// `∂H/∂z_i = −p_i (log p_i + H)`, written into `g`.
+    pub fn grad_entropy_into(&self, g: &mut [f64]) {
         let h = self.entropy();
-        self.probs
-            .iter()
-            .zip(&self.log_probs)
-            .map(|(p, l)| -p * (l + h))
-            .collect()
+        for (g, (p, l)) in g.iter_mut().zip(self.probs.iter().zip(&self.log_probs)) {
+            *g = -p * (l + h);
+        }
+    }
+
+    /// `∂H/∂z` as a new vector ([`Categorical::grad_entropy_into`]).
+    pub fn grad_entropy(&self) -> Vec<f64> {
+        let mut g = vec![0.0; self.n()];
+        self.grad_entropy_into(&mut g);
+        g
     }
 
     /// Gradient of `KL(self‖q)` with respect to **self's** logits:
@@ -156,6 +181,15 @@ impl DiagGaussian {
         }
     }
 
+    /// Becomes `N(mean, diag(exp(log_std))²)`, reusing its storage.
+    pub fn set(&mut self, mean: &[f64], log_std: &[f64]) {
+        debug_assert_eq!(mean.len(), log_std.len());
+        self.mean.clear();
+        self.mean.extend_from_slice(mean);
+        self.log_std.clear();
+        self.log_std.extend_from_slice(log_std);
+    }
+
     /// Dimension `k`.
     pub fn dim(&self) -> usize {
         self.mean.len()
@@ -204,25 +238,37 @@ impl DiagGaussian {
     }
 
     // ANCHOR: gaussian_score
-    /// Score `[∂/∂μ, ∂/∂log σ] log p(a) = [(a − μ)/σ², (a − μ)²/σ² − 1]`.
-    pub fn grad_log_prob(&self, a: &[f64]) -> Vec<f64> {
+    /// Score `[∂/∂μ, ∂/∂log σ] log p(a) = [(a − μ)/σ², (a − μ)²/σ² − 1]`, written into `g`
+    /// (`2k` entries).
+    pub fn grad_log_prob_into(&self, a: &[f64], g: &mut [f64]) {
         let k = self.dim();
-        let mut g = vec![0.0; 2 * k];
         for i in 0..k {
             let var = (2.0 * self.log_std[i]).exp();
             let d = a[i] - self.mean[i];
             g[i] = d / var;
             g[k + i] = d * d / var - 1.0;
         }
-        g
     }
     // ANCHOR_END: gaussian_score
 
-    /// `∂H/∂μ = 0`, `∂H/∂log σ = 1`.
-    pub fn grad_entropy(&self) -> Vec<f64> {
+    /// The score as a new vector ([`DiagGaussian::grad_log_prob_into`]).
+    pub fn grad_log_prob(&self, a: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; 2 * self.dim()];
+        self.grad_log_prob_into(a, &mut g);
+        g
+    }
+
+    /// `∂H/∂μ = 0`, `∂H/∂log σ = 1`, written into `g`.
+    pub fn grad_entropy_into(&self, g: &mut [f64]) {
         let k = self.dim();
-        let mut g = vec![0.0; 2 * k];
-        g[k..].iter_mut().for_each(|x| *x = 1.0);
+        g[..k].iter_mut().for_each(|x| *x = 0.0);
+        g[k..2 * k].iter_mut().for_each(|x| *x = 1.0);
+    }
+
+    /// `∂H/∂[μ, log σ]` as a new vector ([`DiagGaussian::grad_entropy_into`]).
+    pub fn grad_entropy(&self) -> Vec<f64> {
+        let mut g = vec![0.0; 2 * self.dim()];
+        self.grad_entropy_into(&mut g);
         g
     }
 

@@ -79,6 +79,24 @@ impl ActionDist {
         }
     }
 
+    /// The score ([`ActionDist::grad_log_prob`]) written into `g`, one entry per distribution
+    /// parameter (NaN for an action of the other kind).
+    pub fn grad_log_prob_into(&self, a: &Action, g: &mut [f64]) {
+        match (self, a) {
+            (ActionDist::Categorical(c), Action::Discrete(i)) => c.grad_log_prob_into(*i, g),
+            (ActionDist::Gaussian(d), Action::Continuous(v)) => d.grad_log_prob_into(v, g),
+            _ => g.fill(f64::NAN),
+        }
+    }
+
+    /// `∇_φ H` ([`ActionDist::grad_entropy`]) written into `g`.
+    pub fn grad_entropy_into(&self, g: &mut [f64]) {
+        match self {
+            ActionDist::Categorical(c) => c.grad_entropy_into(g),
+            ActionDist::Gaussian(d) => d.grad_entropy_into(g),
+        }
+    }
+
     /// Score `∇_φ log π(a|s)` with respect to the distribution parameters φ (logits, or
     /// `[μ, log σ]`).
     pub fn grad_log_prob(&self, a: &Action) -> Vec<f64> {
@@ -291,6 +309,17 @@ impl MlpPolicy {
         Ok(())
     }
 
+    /// Makes `d` the distribution of the network output `out`, reusing its storage.
+    fn refill_dist(&self, out: &[f64], d: &mut ActionDist) {
+        match (&self.head, d) {
+            (PolicyHead::Categorical { .. }, ActionDist::Categorical(c)) => c.set_logits(out),
+            (PolicyHead::Gaussian { log_std }, ActionDist::Gaussian(g)) => {
+                g.set(out, log_std.as_slice())
+            }
+            (_, d) => *d = self.dist_from_output(out),
+        }
+    }
+
     fn dist_from_output(&self, out: &[f64]) -> ActionDist {
         match &self.head {
             PolicyHead::Categorical { .. } => {
@@ -343,24 +372,47 @@ impl MlpPolicy {
     where
         F: FnMut(usize, &ActionDist) -> Vec<f64>,
     {
-        self.backprop_output_grads(obs, |i, _, d| dist_grad(i, d))
+        self.backprop_output_grads(obs, |i, _, d, g| {
+            let v = dist_grad(i, d);
+            g.copy_from_slice(&v[..g.len()]);
+        })
     }
 
-    /// [`MlpPolicy::backprop_dist_grads`] whose per-sample function also sees the network's raw
-    /// output at the sample (the logits, or the Gaussian's mean). The function must return one
-    /// entry per distribution parameter (`n` logits, or `2k` for `[μ, log σ]`).
+    /// [`MlpPolicy::backprop_dist_grads`] with a per-sample function that writes `∂ℓ_i/∂φ_i`
+    /// into the slice it is given (one entry per distribution parameter, every entry written)
+    /// instead of returning a new vector: the form of the hot loops, which allocate nothing per
+    /// sample.
+    pub fn backprop_dist_grads_into<F>(&self, obs: &DMatrix<f64>, mut dist_grad: F) -> DVector<f64>
+    where
+        F: FnMut(usize, &ActionDist, &mut [f64]),
+    {
+        self.backprop_output_grads(obs, |i, _, d, g| dist_grad(i, d, g))
+    }
+
+    /// The mechanism under [`MlpPolicy::backprop_dist_grads`]: the per-sample function also
+    /// sees the network's raw output at the sample (the logits, or the Gaussian's mean), and
+    /// writes one entry per distribution parameter (`n` logits, or `2k` for `[μ, log σ]`).
+    /// One distribution and one gradient slice serve every sample in turn.
     fn backprop_output_grads<F>(&self, obs: &DMatrix<f64>, mut dist_grad: F) -> DVector<f64>
     where
-        F: FnMut(usize, &[f64], &ActionDist) -> Vec<f64>,
+        F: FnMut(usize, &[f64], &ActionDist, &mut [f64]),
     {
         let cache = self.net.forward_cached(obs);
         let out_dim = self.net.out_dim();
         let n = obs.ncols();
         let mut upstream = DMatrix::zeros(out_dim, n);
         let mut log_std_grad = DVector::zeros(self.n_log_std());
+        let mut g = vec![0.0; out_dim + self.n_log_std()];
+        let mut dist: Option<ActionDist> = None;
         for (i, col) in cache.output.column_iter().enumerate() {
-            let d = self.dist_from_output(col.as_slice());
-            let g = dist_grad(i, col.as_slice(), &d);
+            let d = match dist.as_mut() {
+                Some(d) => {
+                    self.refill_dist(col.as_slice(), d);
+                    d
+                }
+                None => dist.insert(self.dist_from_output(col.as_slice())),
+            };
+            dist_grad(i, col.as_slice(), d, &mut g);
             upstream.column_mut(i).copy_from_slice(&g[..out_dim]);
             if !log_std_grad.is_empty() {
                 for (k, v) in g[out_dim..].iter().enumerate() {
@@ -474,7 +526,7 @@ impl MlpPolicy {
             return Ok(self.grad_weighted_log_prob(obs, actions, weights));
         }
         let mut problem = None;
-        let grad = self.backprop_output_grads(obs, |i, out, d| {
+        let grad = self.backprop_output_grads(obs, |i, out, d, g| {
             let score = match (d, &actions[i], scores) {
                 (
                     ActionDist::Categorical(_),
@@ -503,9 +555,8 @@ impl MlpPolicy {
                     format!("must be {len}, one entry per parameter of the head"),
                 ));
             }
-            let mut scaled: Vec<f64> = score.into_iter().map(|g| g * weights[i]).collect();
-            scaled.resize(len, f64::NAN);
-            scaled
+            let mut scaled = score.iter().map(|s| s * weights[i]);
+            g.fill_with(|| scaled.next().unwrap_or(f64::NAN));
         });
         match problem {
             Some(e) => Err(e),

@@ -126,6 +126,20 @@ pub struct EpochStats {
     pub count: f64,
 }
 
+impl MinibatchStats {
+    /// Empty, with room for `n` samples.
+    pub fn with_capacity(n: usize) -> Self {
+        MinibatchStats {
+            policy_loss: Vec::with_capacity(n),
+            value_loss: Vec::with_capacity(n),
+            entropy: Vec::with_capacity(n),
+            old_approx_kl: Vec::with_capacity(n),
+            approx_kl: Vec::with_capacity(n),
+            clipped: Vec::with_capacity(n),
+        }
+    }
+}
+
 impl EpochStats {
     /// Adds one minibatch's samples, in order.
     pub fn add(&mut self, mb: &MinibatchStats) {
@@ -185,8 +199,10 @@ pub fn minibatch_loss_and_grad(
     let ((grad_pi, mut samples), (grad_v, value_loss)) = rayon::join(
         // Actor: ∂/∂θ of mean(ℓ) − c_e · mean(H), per sample through its distribution.
         || {
-            let mut s = MinibatchStats::default();
-            let grad = policy.backprop_dist_grads(&mb_obs, |j, d: &ActionDist| {
+            let mut s = MinibatchStats::with_capacity(mb.len());
+            // The score and the entropy gradient of one sample at a time, reused.
+            let (mut score, mut dh) = (Vec::new(), Vec::new());
+            let grad = policy.backprop_dist_grads_into(&mb_obs, |j, d: &ActionDist, g| {
                 let k = mb[j];
                 let log_ratio = d.log_prob(&buffer.actions[k]) - buffer.log_probs[k];
                 let ratio = log_ratio.exp();
@@ -195,24 +211,23 @@ pub fn minibatch_loss_and_grad(
                 s.old_approx_kl.push(-log_ratio);
                 s.approx_kl.push((ratio - 1.0) - log_ratio);
                 s.clipped.push((ratio - 1.0).abs() > config.clip_coef);
-                let score = d.grad_log_prob(&buffer.actions[k]);
-                let dh = d.grad_entropy();
+                score.resize(g.len(), 0.0);
+                dh.resize(g.len(), 0.0);
+                d.grad_log_prob_into(&buffer.actions[k], &mut score);
+                d.grad_entropy_into(&mut dh);
                 let Some(beta) = losses.kl_beta else {
                     s.policy_loss.push(loss);
-                    return score
-                        .iter()
-                        .zip(&dh)
-                        .map(|(s, e)| (dloss_dlogp * s - config.ent_coef * e) / m)
-                        .collect();
+                    for (g, (s, e)) in g.iter_mut().zip(score.iter().zip(&dh)) {
+                        *g = (dloss_dlogp * s - config.ent_coef * e) / m;
+                    }
+                    return;
                 };
                 let (penalty, dpenalty) = kl_penalty_and_grad(&buffer.old_dists[k], d, beta);
                 s.policy_loss.push(loss + penalty);
-                score
-                    .iter()
-                    .zip(&dh)
-                    .zip(&dpenalty)
-                    .map(|((s, e), p)| (dloss_dlogp * s + p - config.ent_coef * e) / m)
-                    .collect()
+                let terms = score.iter().zip(&dh).zip(&dpenalty);
+                for (g, ((s, e), p)) in g.iter_mut().zip(terms) {
+                    *g = (dloss_dlogp * s + p - config.ent_coef * e) / m;
+                }
             });
             (grad, s)
         },
