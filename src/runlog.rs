@@ -145,7 +145,7 @@ impl RunLog {
     }
 }
 
-/// Overlays runs: runs whose configurations differ only in the seed become one curve (mean ± std
+/// Overlays runs: runs whose configurations differ only in the seed become one curve (mean ± s.e.
 /// band); `x` is a column such as `iteration` or `env_steps` (runs are interpolated onto a shared
 /// grid of 100 points when their x positions differ), `metric` a column such as `mean_return`.
 pub fn plot_runs(runs: &[RunLog], x: &str, metric: &str) -> Result<Figure> {

@@ -15,7 +15,9 @@ use nalgebra::{DMatrix, DVector};
 fn tick_labels_read_as_people_write_numbers() {
     for (value, span, label) in [
         (50_000.0, 200_000.0, "50k"),
-        (1_500.0, 5_000.0, "1.5k"),
+        (1_500.0, 5_000.0, "1500"),
+        (15_000.0, 50_000.0, "15k"),
+        (-1400.0, 1500.0, "−1400"),
         (1_000_000.0, 2_000_000.0, "1M"),
         (600.0, 1000.0, "600"),
         (3.0, 10.0, "3"),
@@ -24,6 +26,8 @@ fn tick_labels_read_as_people_write_numbers() {
         (-2.0, 10.0, "−2"),
         (1e-17, 1.0, "0"),
         (0.001, 0.01, "0.001"),
+        (0.001, 0.004, "1e-3"),
+        (-0.0001, 10.0, "0"),
     ] {
         assert_eq!(tick_label(value, span), label, "value {value}, span {span}");
     }

@@ -14,7 +14,7 @@ pub const FIGURE_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 pub struct SeedSweep {
     /// One run per seed, in seed order.
     pub runs: Vec<ReinforceRun>,
-    /// Mean return per iteration with a ± std band over seeds.
+    /// Mean return per iteration with a ± standard-error band over seeds.
     pub figure: Figure,
 }
 

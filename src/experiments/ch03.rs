@@ -261,7 +261,7 @@ pub fn solve_timing_figure(timings: &[SolveTiming]) -> Result<Figure> {
 }
 
 /// Learning curves of several configurations (one per label), resampled on environment steps,
-/// mean ± std over `seeds` (seeds run in parallel; results do not depend on the thread count).
+/// mean ± s.e. over `seeds` (seeds run in parallel; results do not depend on the thread count).
 pub fn compare(
     configs: &[(String, ReinforceConfig)],
     seeds: &[u64],

@@ -174,7 +174,7 @@ fn cell_stat(cell: &SweepCell, stat: fn(&Score) -> f64) -> (f64, f64) {
 }
 
 /// One curve per class and method of a sweep (in the order of `classes` and [`Method::ALL`]):
-/// `x(cell)` against the per-trial values `ys(cell)`, mean ± one standard deviation over trials.
+/// `x(cell)` against the per-trial values `ys(cell)`, mean ± one standard error over trials.
 fn sweep_curves<C>(
     cells: &[C],
     classes: &[&str],
@@ -204,7 +204,7 @@ fn sweep_curves<C>(
 }
 
 /// One figure of a chain sweep: `stat` against `log₂` of the transitions per pair, one curve
-/// (mean ± one standard deviation over trials) per class and method.
+/// (mean ± one standard error over trials) per class and method.
 pub fn chain_figure(
     cells: &[SweepCell],
     title: &str,
@@ -217,7 +217,12 @@ pub fn chain_figure(
         |c| (c.class, c.method),
         |c| (c.per_pair as f64).log2(),
         |c| c.scores.iter().map(stat).collect(),
-    )?;
+    )?
+    .into_iter()
+    // Both statistics plotted, a mean absolute value error and a return of the chain's
+    // rewards (0, 0.5 or 1), are never negative.
+    .map(|c| c.bounded(0.0, f64::INFINITY))
+    .collect::<Vec<_>>();
     learning_curves(
         title,
         "log₂ (transitions per state-action pair)",
@@ -472,7 +477,11 @@ pub fn gaussian_figure(cells: &[GaussianCell], title: &str) -> Result<Figure> {
         |c| (c.class, c.method),
         |c| (c.n as f64).log10(),
         |c| c.errors.clone(),
-    )?;
+    )?
+    .into_iter()
+    // An RMS error is never negative.
+    .map(|c| c.bounded(0.0, f64::INFINITY))
+    .collect::<Vec<_>>();
     learning_curves(title, "log₁₀ (transitions n)", "RMS value error", &curves)
 }
 

@@ -130,7 +130,7 @@ pub fn final_return(cell: &ClosedLoopCell) -> (f64, f64) {
     mean_se(&last)
 }
 
-/// The closed-loop figure: true `J` against the outer iteration, mean ± one standard deviation
+/// The closed-loop figure: true `J` against the outer iteration, mean ± one standard error
 /// over runs, one curve per class and planner.
 pub fn closed_loop_figure(cells: &[ClosedLoopCell], title: &str) -> Result<Figure> {
     let curves = cells
@@ -307,7 +307,7 @@ pub fn comparison_table(rows: &[ComparisonRow]) -> Result<String> {
 }
 
 /// The comparison figure for one class: the policy-gradient planners' true `J` over the outer
-/// iterations (mean ± one standard deviation), and the value-based planners' final return as
+/// iterations (mean ± one standard error), and the value-based planners' final return as
 /// flat lines.
 pub fn comparison_figure(
     cells: &[ClosedLoopCell],

@@ -463,7 +463,7 @@ pub fn overshoot_runs(
         .collect()
 }
 
-/// Learning curves of the overshoot comparison (mean ± std over seeds, resampled on env steps).
+/// Learning curves of the overshoot comparison (mean ± s.e. over seeds, resampled on env steps).
 pub fn overshoot_figure(runs: &[StepRun]) -> Result<Figure> {
     let mut labels: Vec<&str> = Vec::new();
     for r in runs {

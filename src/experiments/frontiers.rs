@@ -163,7 +163,7 @@ pub fn gamma_sweep(gammas: &[f64], instances: usize, seed: u64) -> Result<GammaS
     })
 }
 
-/// The sweep's figure: the angle against `−log₁₀(1 − γ)`, mean ± std over instances, with the
+/// The sweep's figure: the angle against `−log₁₀(1 − γ)`, mean ± s.e. over instances, with the
 /// median and the largest instance as their own lines.
 pub fn gamma_sweep_figure(sweep: &GammaSweep) -> Result<Figure> {
     // γ = 1 sits one decade past the last γ < 1 on this axis.
@@ -183,7 +183,8 @@ pub fn gamma_sweep_figure(sweep: &GammaSweep) -> Result<Figure> {
         "−log₁₀(1 − γ)   (4 = γ = 1)",
         "angle (degrees)",
         &[
-            Curve::new("mean ± std over instances", x.clone(), sweep.angles.clone())?,
+            // An angle lies in [0°, 180°].
+            Curve::new("mean over instances", x.clone(), sweep.angles.clone())?.bounded(0.0, 180.0),
             Curve::new("median", x.clone(), vec![median])?,
             Curve::new("largest", x, vec![max])?,
         ],

@@ -54,7 +54,7 @@ pub struct FigureSpec {
 pub const FIGURES: &[FigureSpec] = &[
     FigureSpec {
         name: "reinforce_cartpole",
-        about: "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± std over 5 seeds, and its per-seed table",
+        about: "Ch. 1: REINFORCE learning curve on CartPole-v1, mean ± s.e. over 5 seeds, and its per-seed table",
         cost: Cost::Light,
         make: ch01::make_reinforce_cartpole,
     },

@@ -310,7 +310,7 @@ pub fn train_all(task: &RobotTask) -> Result<Vec<TrainedRun>> {
         .collect()
 }
 
-/// The learning curves of both algorithms on one robot, mean ± std over the seeds, on
+/// The learning curves of both algorithms on one robot, mean ± standard error over the seeds, on
 /// environment steps.
 pub fn curves_figure(task: &RobotTask, runs: &[TrainedRun]) -> Result<Figure> {
     let curves = ["ppo", "trpo"]

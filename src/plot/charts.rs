@@ -8,51 +8,8 @@ use std::ops::Range;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{draw_legend, min_max, plot_err, svg_figure, Figure, PALETTE};
+use super::{draw_legend, min_max, plot_err, svg_figure, tick_label, Figure, PALETTE};
 use crate::error::{Error, Result};
-
-/// A tick label as people write numbers, for a value on an axis spanning `span`: integers without
-/// `.0` (`600`), thousands and millions with `k` and `M` (`50k`, `1.5k`, `1M`), otherwise as
-/// many decimals as a tenth of the span needs, trailing zeros dropped (`0.25`, `0.5`), and a
-/// true minus sign.
-///
-/// ```
-/// use rlbook::plot::tick_label;
-/// assert_eq!(tick_label(50_000.0, 200_000.0), "50k");
-/// assert_eq!(tick_label(1_000_000.0, 2_000_000.0), "1M");
-/// assert_eq!(tick_label(600.0, 1000.0), "600");
-/// assert_eq!(tick_label(0.25, 1.0), "0.25");
-/// assert_eq!(tick_label(-2.0, 10.0), "−2");
-/// ```
-pub fn tick_label(value: f64, span: f64) -> String {
-    if !value.is_finite() {
-        return value.to_string();
-    }
-    let step = (span.abs() / 10.0).max(f64::MIN_POSITIVE);
-    // A tick that should be 0 often comes out as 1e-17 from summing steps.
-    if value.abs() < step * 1e-6 {
-        return "0".to_string();
-    }
-    let sign = if value < 0.0 { "−" } else { "" };
-    let a = value.abs();
-    for (unit, suffix) in [(1e6, "M"), (1e3, "k")] {
-        if a >= unit && step >= unit / 100.0 {
-            return format!("{sign}{}{suffix}", fixed(a / unit, step / unit));
-        }
-    }
-    format!("{sign}{}", fixed(a, step))
-}
-
-/// `v` with enough decimals for a tick step `step`, trailing zeros (and a bare point) dropped.
-fn fixed(v: f64, step: f64) -> String {
-    let decimals = ((-step.log10()).ceil() + 1.0).clamp(0.0, 10.0) as usize;
-    let s = format!("{v:.decimals$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
 
 /// Where a panel's legend goes, inside the plotting area.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

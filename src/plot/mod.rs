@@ -1,5 +1,9 @@
 //! Figures: learning curves with a mean line and a shaded band over seeds, as SVG.
 //!
+//! One convention for every band over runs (seeds, trials, instances): the mean ± its standard
+//! error `s/√n` ([`crate::stats::standard_error`]), clipped to the bounds the quantity cannot
+//! cross ([`Curve::bounded`]), and said so in the figure's legend.
+//!
 //! A [`Figure`] holds the SVG text. The same value is written to the book by `rlbook figures`
 //! ([`Figure::save`]) and shown inline by a notebook: evcxr calls [`Figure::evcxr_display`] on a
 //! cell's final value, so ending a cell with a figure draws it.
@@ -13,10 +17,13 @@
 mod charts;
 mod flow;
 mod heat;
+mod legend;
+mod ticks;
 
-pub use charts::{panels, ratio_plot, tick_label, Corner, Panel, Series, Style};
+pub use charts::{panels, ratio_plot, Corner, Panel, Series, Style};
 pub use flow::{flow_diagram, Arrow, Node};
 pub use heat::{heat_maps, ColorScale, HeatGrid};
+pub use ticks::tick_label;
 
 use std::ops::Range;
 use std::path::Path;
@@ -26,7 +33,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::stats::{mean, std_population};
+use crate::stats::{mean, standard_error, std_population};
 
 /// One labelled series measured over several runs (seeds) at shared x positions.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -37,6 +44,10 @@ pub struct Curve {
     pub x: Vec<f64>,
     /// One y series per run, each as long as `x`.
     pub runs: Vec<Vec<f64>>,
+    /// The range `[lo, hi]` the quantity cannot leave (steps ≥ 0, a probability in `[0, 1]`,
+    /// a KL ≥ 0); the band is clipped to it. `None`: unbounded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<(f64, f64)>,
 }
 
 impl Curve {
@@ -57,7 +68,12 @@ impl Curve {
                 format!("must equal the number of x positions {}", x.len()),
             ));
         }
-        Ok(Curve { label, x, runs })
+        Ok(Curve {
+            label,
+            x,
+            runs,
+            bounds: None,
+        })
     }
 
     /// A curve from runs measured at *different* x positions (e.g. environment steps, which
@@ -95,6 +111,14 @@ impl Curve {
         Curve::new(label, grid, ys)
     }
 
+    /// The same curve for a quantity that cannot leave `[lo, hi]` (use `f64::INFINITY` for no
+    /// upper bound): its band is clipped there, since mean ± s.e. of a count near 0 or a
+    /// probability near 1 would otherwise show values the quantity never takes.
+    pub fn bounded(mut self, lo: f64, hi: f64) -> Self {
+        self.bounds = Some((lo, hi));
+        self
+    }
+
     /// The runs' values at the `j`-th x position, in run order.
     fn column(&self, j: usize) -> Vec<f64> {
         self.runs.iter().map(|r| r[j]).collect()
@@ -103,6 +127,25 @@ impl Curve {
     /// Mean over runs at each x, `Σᵣ yᵣ / n`.
     pub fn mean(&self) -> Vec<f64> {
         (0..self.x.len()).map(|j| mean(&self.column(j))).collect()
+    }
+
+    /// Standard error of the mean over runs at each x, `s / √n` with the sample standard
+    /// deviation `s` (0 for a single run).
+    pub fn standard_error(&self) -> Vec<f64> {
+        (0..self.x.len())
+            .map(|j| standard_error(&self.column(j)))
+            .collect()
+    }
+
+    /// The band [`learning_curves`] shades: `(mean, lower, upper)` at each x with
+    /// `mean ∓ s.e.` clipped to [`Curve::bounds`].
+    pub fn band(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (lo, hi) = self.bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        let mean = self.mean();
+        let se = self.standard_error();
+        let lower = mean.iter().zip(&se).map(|(m, e)| (m - e).max(lo)).collect();
+        let upper = mean.iter().zip(&se).map(|(m, e)| (m + e).min(hi)).collect();
+        (mean, lower, upper)
     }
 
     /// Standard deviation over runs at each x, population form `√(Σᵣ (yᵣ − ȳ)² / n)` (0 for a
@@ -175,7 +218,7 @@ pub(crate) fn svg_figure(
 
 /// The layout of a chart, in pixels: caption font size, margin, and the widths of the x and y
 /// label areas.
-struct Layout {
+pub(crate) struct Layout {
     caption: i32,
     margin: i32,
     x_labels: i32,
@@ -198,7 +241,8 @@ const PANEL: Layout = Layout {
     y_labels: 48,
 };
 
-/// A chart on `area`: title, labelled axes over `x` × `y`, no grid.
+/// A chart on `area`: title, labelled axes over `x` × `y` with ticks as people write numbers
+/// ([`tick_label`]), no grid.
 fn chart_on<'a, DB: DrawingBackend + 'a>(
     area: &'a DrawingArea<DB, Shift>,
     layout: &Layout,
@@ -207,6 +251,7 @@ fn chart_on<'a, DB: DrawingBackend + 'a>(
     x: Range<f64>,
     y: Range<f64>,
 ) -> Result<Chart<'a, DB>> {
+    let (x_span, y_span) = (x.end - x.start, y.end - y.start);
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", layout.caption))
         .margin(layout.margin)
@@ -218,6 +263,8 @@ fn chart_on<'a, DB: DrawingBackend + 'a>(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&|v| tick_label(*v, x_span))
+        .y_label_formatter(&|v| tick_label(*v, y_span))
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(plot_err)?;
@@ -229,8 +276,9 @@ pub(crate) fn line_marker(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement
     move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
 }
 
-/// Learning curves: for each [`Curve`], the mean over runs as a line and mean ± one standard
-/// deviation as a shaded band.
+/// Learning curves: for each [`Curve`], the mean over runs as a line and, for a curve of
+/// several runs, mean ± one standard error `s/√n` as a shaded band (clipped to the curve's
+/// [`Curve::bounds`]); the legend says what the band is and goes where it covers no curve.
 pub fn learning_curves(
     title: &str,
     x_label: &str,
@@ -240,60 +288,116 @@ pub fn learning_curves(
     if curves.is_empty() {
         return Err(Error::invalid("curves", 0, "need at least one curve"));
     }
-    let stats: Vec<(Vec<f64>, Vec<f64>)> = curves.iter().map(|c| (c.mean(), c.std())).collect();
+    let bands: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = curves.iter().map(Curve::band).collect();
     let finite = |v: &f64| v.is_finite();
     let xs = curves
         .iter()
         .flat_map(|c| c.x.iter().copied())
         .filter(finite);
     let (x_min, x_max) = min_max(xs);
-    let ys = stats
+    let x_max = x_max.max(x_min + 1e-9);
+    let ys = bands
         .iter()
-        .flat_map(|(m, s)| m.iter().zip(s).flat_map(|(m, s)| [m - s, m + s]));
+        .flat_map(|(m, lo, hi)| m.iter().chain(lo).chain(hi).copied());
     let (y_min, y_max) = min_max(ys.filter(finite));
     let pad = ((y_max - y_min) * 0.05).max(1e-9);
 
-    svg_figure((720, 440), |root| {
+    let band_label = band_label(curves);
+    let mut labels: Vec<&str> = curves.iter().map(|c| c.label.as_str()).collect();
+    labels.extend(band_label.as_deref());
+    let occupied: Vec<legend::Extent> = curves
+        .iter()
+        .zip(&bands)
+        .flat_map(|(c, (m, lo, hi))| {
+            let line: Vec<(f64, f64)> = c.x.iter().copied().zip(m.iter().copied()).collect();
+            let band = (0..c.x.len())
+                .filter(|_| c.runs.len() > 1)
+                .map(|j| legend::Extent {
+                    x: c.x[j],
+                    lo: lo[j],
+                    hi: hi[j],
+                })
+                .filter(|e| e.x.is_finite() && e.lo.is_finite() && e.hi.is_finite());
+            legend::polyline(&line).into_iter().chain(band)
+        })
+        .collect();
+    let size = (720, 440);
+    let (corner, (y_lo, y_hi)) = legend::place(
+        &occupied,
+        (x_min, x_max),
+        (y_min - pad, y_max + pad),
+        legend_box(&labels),
+        legend::plot_px(size, &WHOLE, true)?,
+    );
+
+    svg_figure(size, |root| {
         let mut chart = chart_on(
             root,
             &WHOLE,
             title,
             (x_label, y_label),
-            x_min..x_max.max(x_min + 1e-9),
-            (y_min - pad)..(y_max + pad),
+            x_min..x_max,
+            y_lo..y_hi,
         )?;
-        for (k, (curve, (mean, std))) in curves.iter().zip(&stats).enumerate() {
+        for (k, (curve, (mean, lower, upper))) in curves.iter().zip(&bands).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
             if curve.runs.len() > 1 {
-                let mut band: Vec<(f64, f64)> = curve
-                    .x
-                    .iter()
-                    .zip(mean.iter().zip(std))
-                    .map(|(x, (m, s))| (*x, m + s))
-                    .collect();
-                band.extend(
-                    curve
-                        .x
-                        .iter()
-                        .zip(mean.iter().zip(std))
-                        .rev()
-                        .map(|(x, (m, s))| (*x, m - s)),
-                );
+                let mut band: Vec<(f64, f64)> =
+                    curve.x.iter().copied().zip(upper.iter().copied()).collect();
+                band.extend(curve.x.iter().copied().zip(lower.iter().copied()).rev());
                 chart
                     .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
                     .map_err(plot_err)?;
             }
-            chart
+            let line = chart
                 .draw_series(LineSeries::new(
                     curve.x.iter().copied().zip(mean.iter().copied()),
                     color.stroke_width(2),
                 ))
-                .map_err(plot_err)?
-                .label(format!("{} (n={})", curve.label, curve.runs.len()))
-                .legend(line_marker(color));
+                .map_err(plot_err)?;
+            if !curve.label.is_empty() {
+                line.label(curve.label.as_str()).legend(line_marker(color));
+            }
         }
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
+        if let Some(text) = &band_label {
+            chart
+                .draw_series(std::iter::empty::<Polygon<(f64, f64)>>())
+                .map_err(plot_err)?
+                .label(text.as_str())
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 18, y + 5)], BLACK.mix(0.15).filled())
+                });
+        }
+        if labels.iter().all(|l| l.is_empty()) {
+            return Ok(());
+        }
+        draw_legend(&mut chart, corner)
     })
+}
+
+/// The legend entry that says what the bands are, `shaded: mean ± s.e. over 5 runs` (`3–5 runs`
+/// when the curves differ), or `None` when no curve has a band.
+fn band_label(curves: &[Curve]) -> Option<String> {
+    let counts = curves
+        .iter()
+        .map(|c| c.runs.len())
+        .filter(|&n| n > 1)
+        .fold(None, |acc: Option<(usize, usize)>, n| match acc {
+            None => Some((n, n)),
+            Some((lo, hi)) => Some((lo.min(n), hi.max(n))),
+        })?;
+    let runs = match counts {
+        (lo, hi) if lo == hi => format!("{lo}"),
+        (lo, hi) => format!("{lo}–{hi}"),
+    };
+    Some(format!("shaded: mean ± s.e. over {runs} runs"))
+}
+
+/// The legend's box in pixels for `labels` (empty ones are not drawn).
+fn legend_box(labels: &[&str]) -> (f64, f64) {
+    let shown: Vec<&&str> = labels.iter().filter(|l| !l.is_empty()).collect();
+    let chars = shown.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    legend::legend_px(shown.len(), chars)
 }
 
 /// The legend every figure draws: a light box with a thin border at `position`.
@@ -361,14 +465,38 @@ pub fn histograms(
         })
         .collect();
     let top = counts.iter().flatten().cloned().fold(0.0, f64::max) * 1.05;
-    svg_figure((720, 440), |root| {
+    // A legend over the bars would hide them: the bars' whole height counts as taken.
+    let occupied: Vec<legend::Extent> = counts
+        .iter()
+        .flat_map(|c| {
+            c.iter().enumerate().flat_map(move |(b, h)| {
+                let x0 = lo + b as f64 * width;
+                (0..=4).map(move |i| legend::Extent {
+                    x: x0 + width * i as f64 / 4.0,
+                    lo: 0.0,
+                    hi: *h,
+                })
+            })
+        })
+        .collect();
+    let labels: Vec<&str> = samples.iter().map(|(l, _)| l.as_str()).collect();
+    let size = (720, 440);
+    let x_hi = hi.max(lo + 1e-9);
+    let (corner, (_, y_hi)) = legend::place(
+        &occupied,
+        (lo, x_hi),
+        (0.0, top.max(1e-9)),
+        legend_box(&labels),
+        legend::plot_px(size, &WHOLE, true)?,
+    );
+    svg_figure(size, |root| {
         let mut chart = chart_on(
             root,
             &WHOLE,
             title,
             (x_label, "density"),
-            lo..hi.max(lo + 1e-9),
-            0.0..top.max(1e-9),
+            lo..x_hi,
+            0.0..y_hi,
         )?;
         for (k, ((label, _), c)) in samples.iter().zip(&counts).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
@@ -385,7 +513,7 @@ pub fn histograms(
                 .label(label.clone())
                 .legend(line_marker(color));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
+        draw_legend(&mut chart, corner)
     })
 }
 
@@ -415,16 +543,43 @@ pub fn scatter_panels(
         ((x_max - x_min) * 0.03).max(1e-9),
         ((y_max - y_min) * 0.03).max(1e-9),
     );
+    let x_range = (x_min - xp, x_max + xp);
+    // Each panel's legend goes where its own points leave room (the range grows for a panel
+    // whose corners are all taken, and every panel then takes the largest range).
+    let panel_px = legend::plot_px((360, 400 - 30), &PANEL, true)?;
+    let placed: Vec<(SeriesLabelPosition, (f64, f64))> = panels
+        .iter()
+        .map(|(_, sets)| {
+            let occupied: Vec<legend::Extent> = sets
+                .iter()
+                .flat_map(|(_, p)| p.iter().map(|&(x, y)| legend::Extent::point(x, y)))
+                .filter(|e| e.x.is_finite() && e.lo.is_finite())
+                .collect();
+            let labels: Vec<&str> = sets.iter().map(|(l, _)| l.as_str()).collect();
+            legend::place(
+                &occupied,
+                x_range,
+                (y_min - yp, y_max + yp),
+                legend_box(&labels),
+                panel_px,
+            )
+        })
+        .collect();
+    let y_hi = placed
+        .iter()
+        .map(|(_, (_, hi))| *hi)
+        .fold(y_max + yp, f64::max);
     svg_figure((360 * panels.len() as u32, 400), |root| {
         let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
-        for (area, (panel_title, sets)) in root.split_evenly((1, panels.len())).iter().zip(panels) {
+        let areas = root.split_evenly((1, panels.len()));
+        for ((area, (panel_title, sets)), (corner, _)) in areas.iter().zip(panels).zip(&placed) {
             let mut chart = chart_on(
                 area,
                 &PANEL,
                 panel_title,
                 (x_label, y_label),
-                (x_min - xp)..(x_max + xp),
-                (y_min - yp)..(y_max + yp),
+                x_range.0..x_range.1,
+                (y_min - yp)..y_hi,
             )?;
             for (k, (label, pts)) in sets.iter().enumerate() {
                 let color = PALETTE[k % PALETTE.len()];
@@ -438,7 +593,7 @@ pub fn scatter_panels(
                     .label(label.clone())
                     .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
             }
-            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+            draw_legend(&mut chart, corner.clone())?;
         }
         Ok(())
     })

@@ -56,7 +56,7 @@ pub fn measure_cartpole(
 }
 
 /// CartPole learning curves of several estimators at the same budget of environment steps,
-/// resampled onto shared step counts, mean ± std over `seeds`.
+/// resampled onto shared step counts, mean ± standard error over `seeds`.
 pub fn cartpole_estimators(
     estimators: &[Estimator],
     seeds: &[u64],

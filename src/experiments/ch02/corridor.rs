@@ -136,7 +136,7 @@ pub fn corridor_value_figure() -> Result<Figure> {
     )
 }
 
-/// Learning curves of several corridor learners (mean return per episode over runs, ± std), with
+/// Learning curves of several corridor learners (mean return per episode over runs, ± s.e.), with
 /// the optimum `v*` as a reference line.
 pub fn corridor_figure(
     title: &str,

@@ -316,7 +316,7 @@ pub fn train_arms(arms: Vec<(String, PpoConfig)>, seeds: &[u64]) -> Result<Ablat
     })
 }
 
-/// Learning curves of every arm, mean ± std over seeds.
+/// Learning curves of every arm, mean ± standard error over seeds.
 pub fn ablation_figure(ablation: &Ablation, title: &str) -> Result<Figure> {
     let curves = ablation
         .labels

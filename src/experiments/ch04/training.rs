@@ -55,30 +55,6 @@ pub fn objective_arms(config: &PpoConfig) -> Vec<(String, PpoConfig)> {
     ]
 }
 
-/// A curve of `runs` whose band is mean ± standard error: [`learning_curves`] shades mean ±
-/// the runs' population standard deviation, and runs pulled towards their mean by `1/√(n − 1)`
-/// keep the mean and have population deviation `s_pop/√(n − 1) = s/√n`, the standard error.
-pub fn se_curve(label: impl Into<String>, x: Vec<f64>, runs: Vec<Vec<f64>>) -> Result<Curve> {
-    let curve = Curve::new(label, x, runs)?;
-    let n = curve.runs.len();
-    if n < 2 {
-        return Ok(curve);
-    }
-    let shrink = 1.0 / ((n - 1) as f64).sqrt();
-    let means = curve.mean();
-    let runs = curve
-        .runs
-        .iter()
-        .map(|r| {
-            r.iter()
-                .zip(&means)
-                .map(|(y, m)| m + (y - m) * shrink)
-                .collect()
-        })
-        .collect();
-    Curve::new(curve.label, curve.x, runs)
-}
-
 /// Learning curves of every arm (episode return against environment steps, resampled onto
 /// shared points), mean ± standard error over seeds.
 pub fn return_curves(arms: &Ablation, title: &str) -> Result<Figure> {
@@ -88,16 +64,10 @@ pub fn return_curves(arms: &Ablation, title: &str) -> Result<Figure> {
         .zip(&arms.runs)
         .map(|(label, runs)| {
             let points: Vec<(Vec<f64>, Vec<f64>)> = runs.iter().map(PpoRun::curve).collect();
-            let c = Curve::resampled(label.clone(), &points, CURVE_POINTS)?;
-            se_curve(c.label, c.x, c.runs)
+            Curve::resampled(label.clone(), &points, CURVE_POINTS)
         })
         .collect::<Result<Vec<_>>>()?;
-    learning_curves(
-        title,
-        "environment steps",
-        "mean episode return (± s.e.)",
-        &curves,
-    )
+    learning_curves(title, "environment steps", "mean episode return", &curves)
 }
 
 /// A markdown table: each arm's final return ([`PpoRun::final_return`]) per seed, their mean ±
@@ -191,7 +161,8 @@ pub fn kl_figure(arms: &Ablation, target: f64, title: &str) -> Result<Figure> {
         .zip(&arms.runs)
         .map(|(label, runs)| {
             let kl = runs.iter().map(|r| kl_trace(r, target).kl).collect();
-            se_curve(label.clone(), x.clone(), kl)
+            // A KL is never negative: the band stops at 0.
+            Ok(Curve::new(label.clone(), x.clone(), kl)?.bounded(0.0, f64::INFINITY))
         })
         .collect::<Result<Vec<_>>>()?;
     for (label, level) in [("1.5 d_targ", 1.5 * target), ("d_targ / 1.5", target / 1.5)] {
@@ -200,7 +171,7 @@ pub fn kl_figure(arms: &Ablation, target: f64, title: &str) -> Result<Figure> {
     learning_curves(
         title,
         "update",
-        "d = mean KL(π_old ‖ π_θ) after the update (± s.e.)",
+        "d = mean KL(π_old ‖ π_θ) after the update",
         &curves,
     )
 }

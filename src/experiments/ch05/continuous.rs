@@ -136,7 +136,7 @@ pub fn dyna_pg_compare(env: &str, seeds: &[u64], real_steps: usize) -> Result<Ve
 /// Episodes behind each point of the comparison's curves.
 pub const DYNA_CURVE_EPISODES: usize = 10;
 
-/// Mean real return against real env steps, one curve (mean ± std over seeds) per learner.
+/// Mean real return against real env steps, one curve (mean ± s.e. over seeds) per learner.
 /// Every point averages the last [`DYNA_CURVE_EPISODES`] real episodes (one model-free batch,
 /// five Dyna iterations), so that all curves carry the same episode noise.
 pub fn dyna_pg_figure(title: &str, results: &[Vec<DynaPgRun>]) -> Result<Figure> {
@@ -361,7 +361,7 @@ fn imagined_states(
         .collect()
 }
 
-/// The k-step error figure: `log₁₀` of the mean squared k-step error against `k`, mean ± std
+/// The k-step error figure: `log₁₀` of the mean squared k-step error against `k`, mean ± s.e.
 /// over seeds, per model class.
 pub fn mismatch_error_figure(title: &str, m: &Mismatch) -> Result<Figure> {
     let curves = m

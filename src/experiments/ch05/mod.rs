@@ -113,6 +113,8 @@ pub fn dyna_maze_figure(results: &[(usize, Vec<Vec<usize>>)]) -> Result<Figure> 
                     .map(|r| r[1..].iter().map(|&s| s as f64).collect())
                     .collect(),
             )
+            // An episode takes at least one step.
+            .map(|c| c.bounded(1.0, f64::INFINITY))
         })
         .collect::<Result<Vec<_>>>()?;
     learning_curves(
@@ -262,6 +264,8 @@ pub fn changing_maze_figure(title: &str, results: &[(String, Vec<Vec<f64>>)]) ->
                     .map(|r| every.iter().map(|&t| r[t]).collect())
                     .collect(),
             )
+            // Rewards are 0 or 1: the cumulative reward is never negative.
+            .map(|c| c.bounded(0.0, f64::INFINITY))
         })
         .collect::<Result<Vec<_>>>()?;
     learning_curves(title, "time steps", "cumulative reward", &curves)
