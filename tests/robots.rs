@@ -141,6 +141,43 @@ fn unactuated_pendulum_conserves_energy() {
     assert!(worst < 0.02, "relative energy drift {worst}");
 }
 
+/// The energy band of the unactuated pendulum over 10 s (as above) with `substeps` substeps.
+fn energy_band(substeps: usize) -> f64 {
+    let mut p = RapierPendulum::with_substeps(substeps).unwrap();
+    p.set_state(&[2.0, 0.0]).unwrap();
+    let e0 = p.energy();
+    (0..200)
+        .map(|_| {
+            p.step(&Action::Continuous(vec![0.0])).unwrap();
+            (p.energy() - e0).abs() / (9.8 * 0.5)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// `with_substeps` is the student's knob on the integrator: the default count gives the same
+/// trajectory bit for bit as `new()`, more substeps (a smaller h) a narrower energy band, and
+/// 0 substeps a one-line error.
+#[test]
+fn pendulum_substeps_are_a_parameter() {
+    let run = |mut p: RapierPendulum| -> Vec<f64> {
+        p.reset(Some(3));
+        (0..50)
+            .flat_map(|i| {
+                let u = if i % 2 == 0 { 1.5 } else { -0.5 };
+                p.step(&Action::Continuous(vec![u])).unwrap().obs
+            })
+            .collect()
+    };
+    let default = RapierPendulum::with_substeps(RapierPendulum::SUBSTEPS).unwrap();
+    assert_eq!(default.substeps(), 4);
+    assert_eq!(run(default), run(RapierPendulum::new()));
+    let (one, four, sixteen) = (energy_band(1), energy_band(4), energy_band(16));
+    eprintln!("pendulum energy band: 1 substep {one:.2e}, 4 {four:.2e}, 16 {sixteen:.2e}");
+    assert!(one > four && four > sixteen, "{one} {four} {sixteen}");
+    let err = RapierPendulum::with_substeps(0).err().unwrap().to_string();
+    assert_eq!(err, "RapierPendulum substeps = 0: must be at least 1");
+}
+
 #[test]
 fn reacher_elbow_limit_holds() {
     let mut r = RapierReacher::new();

@@ -7,7 +7,7 @@ use super::{continuous_action, Robot, Shape2d, View};
 use crate::env::classic::Pendulum;
 use crate::env::episode::Episode;
 use crate::env::{snapshot_via_state, Action, Env, Space, StepCost, StepOutcome};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Pendulum-v1's task on rapier: a uniform rod (1 kg, 1 m, inertia m l²/12 about its centre)
 /// hangs from a frictionless revolute joint at one end; a torque acts at the pivot.
@@ -25,9 +25,11 @@ use crate::error::Result;
 /// Differences from Pendulum-v1, on purpose: g = 9.8 like the other robots (Pendulum-v1 uses
 /// 10), and no artificial clip of θ̇ at ±8 (a physics engine has none); the torque limit ±2 N·m
 /// is below the 4.9 N·m that gravity exerts at the horizontal, so the pendulum must swing up.
-/// Step 0.05 s in [`RapierPendulum::SUBSTEPS`] substeps.
+/// Step 0.05 s in [`RapierPendulum::SUBSTEPS`] substeps (or as many as
+/// [`RapierPendulum::with_substeps`] sets).
 pub struct RapierPendulum {
     sim: Sim,
+    substeps: usize,
     episode: Episode,
     action_space: Space,
 }
@@ -40,9 +42,39 @@ impl RapierPendulum {
     /// Moment of inertia about the pivot, m l²/3 (kg·m²).
     pub const PIVOT_INERTIA: f64 = Pendulum::MASS * Pendulum::LENGTH * Pendulum::LENGTH / 3.0;
 
-    /// A pendulum with RNG seeded with 0; reset before stepping.
+    /// A pendulum with RNG seeded with 0 and [`RapierPendulum::SUBSTEPS`] substeps; reset
+    /// before stepping.
     pub fn new() -> Self {
-        let mut sim = Sim::new(Self::GRAVITY, Pendulum::DT, Self::SUBSTEPS);
+        Self::build(Self::SUBSTEPS)
+    }
+
+    /// A pendulum stepping 0.05 s in `substeps ≥ 1` substeps of `h = 0.05 s / substeps` each:
+    /// the semi-implicit Euler step's energy error shrinks with `h`, and the cost of a step grows
+    /// with `substeps`.
+    ///
+    /// ```
+    /// use rlbook::env::robots::RapierPendulum;
+    /// assert_eq!(RapierPendulum::with_substeps(8).unwrap().substeps(), 8);
+    /// assert!(RapierPendulum::with_substeps(0).is_err());
+    /// ```
+    pub fn with_substeps(substeps: usize) -> Result<Self> {
+        if substeps == 0 {
+            return Err(Error::invalid(
+                "RapierPendulum substeps",
+                substeps,
+                "must be at least 1",
+            ));
+        }
+        Ok(Self::build(substeps))
+    }
+
+    /// Substeps per 0.05 s step.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    fn build(substeps: usize) -> Self {
+        let mut sim = Sim::new(Self::GRAVITY, Pendulum::DT, substeps);
         let root = sim.fixed_root();
         let (m, l) = (Pendulum::MASS, Pendulum::LENGTH);
         let rod = sim.link(Pose::translation(0.0, l / 2.0), m, m * l * l / 12.0);
@@ -53,6 +85,7 @@ impl RapierPendulum {
         );
         RapierPendulum {
             sim,
+            substeps,
             episode: Episode::default(),
             action_space: Pendulum::torque_space(),
         }
