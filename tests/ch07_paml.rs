@@ -375,6 +375,7 @@ fn cli_train_paml_writes_metrics_and_refuses_what_it_does_not_take() {
         seed: 2,
         blocks: 5,
         iterations: 3,
+        ..Default::default()
     })
     .unwrap();
     let last: Vec<f64> = lines[3].split(',').map(|v| v.parse().unwrap()).collect();

@@ -392,7 +392,10 @@ fn plot_overlays_seeds_as_a_band() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&svg).unwrap();
-    assert!(text.contains("(n=2)"), "the two seeds form one curve");
+    assert!(
+        text.contains("shaded: mean ± s.e. over 2 runs"),
+        "the two seeds form one curve"
+    );
     assert!(
         text.contains("learning_rate=0.02"),
         "curves that share a label are told apart"
@@ -894,4 +897,71 @@ fn a_closed_pipe_ends_the_output_quietly() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
     }
+}
+
+/// `--pg-steps` and `--pg-lr` reach the PAML planner: the run is the library's closed loop with
+/// those settings (not the default one), the summary records them, and a value out of range is
+/// a one-line error naming it.
+#[test]
+fn train_paml_takes_the_planners_steps_and_learning_rate() {
+    use rlbook::mbrl::paml::{run_on_chain, ChainRunConfig, PgSettings};
+    let out = TempDir::new("cli-paml-pg");
+    let o = rlbook(&[
+        "train",
+        "paml",
+        "--iters",
+        "3",
+        "--blocks",
+        "20",
+        "--pg-steps",
+        "3",
+        "--pg-lr",
+        "2.5",
+        "--out",
+        out.arg(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["config"]["pg"]["steps"], 3);
+    assert_eq!(summary["config"]["pg"]["lr"], 2.5);
+    let pg = PgSettings { steps: 3, lr: 2.5 };
+    let config = |pg| ChainRunConfig {
+        blocks: 20,
+        iterations: 3,
+        pg,
+        ..ChainRunConfig::default()
+    };
+    let mine = run_on_chain(&config(pg)).unwrap();
+    let default = run_on_chain(&config(PgSettings::default())).unwrap();
+    assert_ne!(mine[2].paml_return, default[2].paml_return);
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .nth(3)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!((last[1] - mine[2].paml_return).abs() <= 1e-12 * mine[2].paml_return.abs());
+
+    for (flag, value, needle) in [
+        ("--pg-steps", "0", "pg_steps = 0: must be at least 1"),
+        ("--pg-lr", "0", "pg_lr = 0: must be a finite number > 0"),
+        ("--pg-lr=-1", "", "pg_lr = -1: must be a finite number > 0"),
+    ] {
+        let out = TempDir::new("cli-paml-pg-refused");
+        let mut args = vec!["train", "paml", "--iters", "1", "--out", out.arg(), flag];
+        if !value.is_empty() {
+            args.push(value);
+        }
+        let o = rlbook(&args);
+        assert!(!o.status.success(), "{flag} {value} was accepted");
+        let err = stderr(&o);
+        assert!(
+            err.contains(needle) && err.trim().lines().count() == 1,
+            "{flag} {value}: {err}"
+        );
+    }
+    let o = rlbook(&["train", "paml", "--help"]);
+    assert!(stdout(&o).contains("--pg-steps") && stdout(&o).contains("--pg-lr"));
 }

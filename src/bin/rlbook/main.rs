@@ -64,7 +64,7 @@ enum Command {
         #[arg(long)]
         render: Option<PathBuf>,
     },
-    /// Overlay runs (mean ± std over runs that differ only in their seed) into an SVG.
+    /// Overlay runs (mean ± standard error over runs that differ only in their seed) into an SVG.
     Plot {
         /// Run folders (each with metrics.csv and summary.json).
         #[arg(required = true)]

@@ -138,9 +138,15 @@ pub struct PamlArgs {
     /// Blocks of the aggregated model, 1 to 20 (20 is the tabular model) [default: 5].
     #[arg(long)]
     blocks: Option<usize>,
-    /// Outer iterations (model fit + policy-gradient step).
+    /// Outer iterations (model fit + policy-gradient steps).
     #[arg(long)]
     iters: Option<usize>,
+    /// Policy-gradient steps z ← z + lr ∇_z J in the model per model fit, at least 1 [default: 1].
+    #[arg(long)]
+    pg_steps: Option<usize>,
+    /// The planner's learning rate on the policy's logits, > 0 [default: 5].
+    #[arg(long)]
+    pg_lr: Option<f64>,
     #[command(flatten)]
     common: Common,
 }
@@ -149,12 +155,16 @@ pub struct PamlArgs {
 /// metrics.csv (one row per iteration: both policies' true returns and PAML's loss) and
 /// summary.json.
 pub fn train_paml(args: &PamlArgs) -> CliResult {
-    use rlbook::mbrl::paml::{run_on_chain, ChainRunConfig};
+    use rlbook::mbrl::paml::{run_on_chain, ChainRunConfig, PgSettings};
     let d = ChainRunConfig::default();
     let config = ChainRunConfig {
         seed: args.common.seed.unwrap_or(d.seed),
         blocks: args.blocks.unwrap_or(d.blocks),
         iterations: args.iters.unwrap_or(d.iterations),
+        pg: PgSettings {
+            steps: args.pg_steps.unwrap_or(d.pg.steps),
+            lr: args.pg_lr.unwrap_or(d.pg.lr),
+        },
     };
     run_to_end(&args.common, || {
         let logs = run_on_chain(&config)?;

@@ -283,7 +283,7 @@ impl<'a> ClosedLoop<'a> {
 
 /// A closed-loop run on the chain ([`chain()`]) from the initial policy of `seed`, with a class
 /// of `blocks` contiguous blocks (20: tabular) and `iterations` outer iterations, PAML and MLE
-/// side by side.
+/// side by side, both planning with `pg`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ChainRunConfig {
     /// Seed of the initial policy's logits.
@@ -292,15 +292,19 @@ pub struct ChainRunConfig {
     pub blocks: usize,
     /// Outer iterations (model fit + [`PgSettings::steps`] policy-gradient steps in the model).
     pub iterations: usize,
+    /// The planner's steps per model fit and learning rate.
+    pub pg: PgSettings,
 }
 
 impl Default for ChainRunConfig {
-    /// Seed 1, the aggregated class ([`CHAIN_BLOCKS`] blocks), [`CHAIN_ITERATIONS`] iterations.
+    /// Seed 1, the aggregated class ([`CHAIN_BLOCKS`] blocks), [`CHAIN_ITERATIONS`] iterations,
+    /// the chapter's planner ([`PgSettings::default`]).
     fn default() -> Self {
         ChainRunConfig {
             seed: 1,
             blocks: CHAIN_BLOCKS,
             iterations: CHAIN_ITERATIONS,
+            pg: PgSettings::default(),
         }
     }
 }
@@ -324,7 +328,8 @@ pub fn run_on_chain(config: &ChainRunConfig) -> Result<Vec<ChainRunLog>> {
     crate::error::check_at_least("iterations", config.iterations, 1)?;
     let mdp = chain();
     let class = BlockClass::contiguous(CHAIN_STATES, config.blocks)?;
-    let task = ClosedLoop::exact(&mdp, &class, chain_features(CHAIN_STATES, CHAIN_FEATURES));
+    let task = ClosedLoop::exact(&mdp, &class, chain_features(CHAIN_STATES, CHAIN_FEATURES))
+        .with_pg(config.pg);
     let paml = task.run(Planner::Paml, config.iterations, config.seed)?;
     let mle = task.run(Planner::Mle, config.iterations, config.seed)?;
     Ok((0..config.iterations)
