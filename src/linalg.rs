@@ -3,6 +3,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::nn::Real;
+
 /// What [`conjugate_gradient`] returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CgResult {
@@ -58,23 +60,24 @@ where
 }
 
 /// `C ← α op(A) op(B) + β C` for column-major matrices, where `op(M)` is `M` or `Mᵀ`
-/// (`transpose_a`, `transpose_b`): every product of the networks goes through here.
+/// (`transpose_a`, `transpose_b`): every product of the networks goes through here, in `f64` or
+/// `f32` ([`Real`]).
 ///
 /// It hands the strided operands to `matrixmultiply`'s packed kernels directly, so a transposed
 /// operand is never copied and small products (the 4-column acting batches of a rollout) skip
 /// nalgebra's generic loop. The kernels are single-threaded, so the result is the same bits on
 /// every run.
-pub fn gemm(
-    alpha: f64,
-    a: &DMatrix<f64>,
+pub fn gemm<T: Real>(
+    alpha: T,
+    a: &DMatrix<T>,
     transpose_a: bool,
-    b: &DMatrix<f64>,
+    b: &DMatrix<T>,
     transpose_b: bool,
-    beta: f64,
-    c: &mut DMatrix<f64>,
+    beta: T,
+    c: &mut DMatrix<T>,
 ) {
     // A column-major r × c matrix has row stride 1 and column stride r; its transpose swaps them.
-    let strides = |m: &DMatrix<f64>, t: bool| {
+    let strides = |m: &DMatrix<T>, t: bool| {
         let (rs, cs) = (1isize, m.nrows() as isize);
         if t {
             (m.ncols(), m.nrows(), cs, rs)
@@ -89,40 +92,33 @@ pub fn gemm(
     if m == 0 || n == 0 {
         return;
     }
-    let rsc = 1isize;
-    let csc = m as isize;
+    let (rsc, csc) = (1isize, m as isize);
     // SAFETY: the pointers and strides describe exactly the three matrices' column-major
     // storage (checked shapes above), and `c` does not alias `a` or `b` (it is `&mut`).
     unsafe {
-        matrixmultiply::dgemm(
+        T::gemm_raw(
             m,
             k,
             n,
             alpha,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
+            (a.as_ptr(), rsa, csa),
+            (b.as_ptr(), rsb, csb),
             beta,
-            c.as_mut_ptr(),
-            rsc,
-            csc,
+            (c.as_mut_ptr(), rsc, csc),
         );
     }
 }
 
 /// `op(A) op(B)` as a new matrix (see [`gemm`]).
-pub fn matmul(
-    a: &DMatrix<f64>,
+pub fn matmul<T: Real>(
+    a: &DMatrix<T>,
     transpose_a: bool,
-    b: &DMatrix<f64>,
+    b: &DMatrix<T>,
     transpose_b: bool,
-) -> DMatrix<f64> {
+) -> DMatrix<T> {
     let m = if transpose_a { a.ncols() } else { a.nrows() };
     let n = if transpose_b { b.nrows() } else { b.ncols() };
     let mut c = DMatrix::zeros(m, n);
-    gemm(1.0, a, transpose_a, b, transpose_b, 0.0, &mut c);
+    gemm(T::one(), a, transpose_a, b, transpose_b, T::zero(), &mut c);
     c
 }

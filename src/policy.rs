@@ -16,7 +16,7 @@ use rand::Rng;
 use crate::dist::{Categorical, DiagGaussian};
 use crate::env::{Action, Space};
 use crate::error::{Error, Result};
-use crate::nn::{Activation, Mlp};
+use crate::nn::{Activation, Mlp, Real};
 
 /// The distribution a policy outputs for one observation.
 #[derive(Debug, Clone, PartialEq)]
@@ -300,11 +300,43 @@ impl MlpPolicy {
 
     /// Overwrites θ from a flat vector laid out as [`MlpPolicy::params`].
     pub fn set_params(&mut self, theta: &DVector<f64>) -> Result<()> {
-        crate::nn::check_param_count(theta, self.n_params(), "policy")?;
-        let n_net = self.net.n_params();
-        self.net.set_params(&theta.rows(0, n_net).into_owned())?;
+        self.set_params_from_slice(theta.as_slice())
+    }
+
+    /// Overwrites the head's own parameters, `θ`'s entries after the network's (a Gaussian's
+    /// `log σ`; nothing for a categorical head): what a copy of the network in another precision
+    /// leaves to the policy.
+    pub fn set_head_params_from_slice(&mut self, head: &[f64]) -> Result<()> {
+        if head.len() != self.n_log_std() {
+            return Err(Error::invalid(
+                "head params.len()",
+                head.len(),
+                format!("must equal the head's parameter count {}", self.n_log_std()),
+            ));
+        }
         if let PolicyHead::Gaussian { log_std } = &mut self.head {
-            log_std.copy_from(&theta.rows(n_net, log_std.len()));
+            log_std.as_mut_slice().copy_from_slice(head);
+        }
+        Ok(())
+    }
+
+    /// [`MlpPolicy::set_params`] from a slice (a part of a longer parameter vector, as an
+    /// optimizer over the actor and the critic together holds it), without a copy.
+    pub fn set_params_from_slice(&mut self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.n_params() {
+            return Err(Error::invalid(
+                "params.len()",
+                theta.len(),
+                format!(
+                    "must equal the policy's parameter count {}",
+                    self.n_params()
+                ),
+            ));
+        }
+        let n_net = self.net.n_params();
+        self.net.set_params_from_f64(&theta[..n_net])?;
+        if let PolicyHead::Gaussian { log_std } = &mut self.head {
+            log_std.as_mut_slice().copy_from_slice(&theta[n_net..]);
         }
         Ok(())
     }
@@ -339,9 +371,20 @@ impl MlpPolicy {
 
     /// `π(·|s_i)` for every column of `obs` (`obs_dim × batch`).
     pub fn dists(&self, obs: &DMatrix<f64>) -> Vec<ActionDist> {
-        let out = self.net.forward(obs);
+        self.dists_on(&self.net, obs)
+    }
+
+    /// [`MlpPolicy::dists`] with `net` in place of the policy's own network: the same network
+    /// in another precision ([`Mlp::cast`]), whose outputs the head reads in `f64`.
+    pub fn dists_on<T: Real>(&self, net: &Mlp<T>, obs: &DMatrix<T>) -> Vec<ActionDist> {
+        let out = net.forward(obs);
+        let mut out64 = Vec::with_capacity(out.nrows());
         out.column_iter()
-            .map(|c| self.dist_from_output(c.as_slice()))
+            .map(|c| {
+                out64.clear();
+                out64.extend(c.iter().map(|v| v.cast_to_f64()));
+                self.dist_from_output(&out64)
+            })
             .collect()
     }
 
@@ -372,7 +415,7 @@ impl MlpPolicy {
     where
         F: FnMut(usize, &ActionDist) -> Vec<f64>,
     {
-        self.backprop_output_grads(obs, |i, _, d, g| {
+        self.backprop_output_grads(&self.net, obs, |i, _, d, g| {
             let v = dist_grad(i, d);
             g.copy_from_slice(&v[..g.len()]);
         })
@@ -382,53 +425,82 @@ impl MlpPolicy {
     /// into the slice it is given (one entry per distribution parameter, every entry written)
     /// instead of returning a new vector: the form of the hot loops, which allocate nothing per
     /// sample.
-    pub fn backprop_dist_grads_into<F>(&self, obs: &DMatrix<f64>, mut dist_grad: F) -> DVector<f64>
+    pub fn backprop_dist_grads_into<F>(&self, obs: &DMatrix<f64>, dist_grad: F) -> DVector<f64>
     where
         F: FnMut(usize, &ActionDist, &mut [f64]),
     {
-        self.backprop_output_grads(obs, |i, _, d, g| dist_grad(i, d, g))
+        self.backprop_dist_grads_on(&self.net, obs, dist_grad)
+    }
+
+    /// [`MlpPolicy::backprop_dist_grads_into`] through `net` in place of the policy's own
+    /// network (the same network in another precision, [`Mlp::cast`]): the distributions and
+    /// their gradients are computed in `f64`, the passes through the network in `T`, and the
+    /// gradient is returned in `f64`.
+    pub fn backprop_dist_grads_on<T: Real, F>(
+        &self,
+        net: &Mlp<T>,
+        obs: &DMatrix<T>,
+        mut dist_grad: F,
+    ) -> DVector<f64>
+    where
+        F: FnMut(usize, &ActionDist, &mut [f64]),
+    {
+        self.backprop_output_grads(net, obs, |i, _, d, g| dist_grad(i, d, g))
     }
 
     /// The mechanism under [`MlpPolicy::backprop_dist_grads`]: the per-sample function also
     /// sees the network's raw output at the sample (the logits, or the Gaussian's mean), and
     /// writes one entry per distribution parameter (`n` logits, or `2k` for `[μ, log σ]`).
     /// One distribution and one gradient slice serve every sample in turn.
-    fn backprop_output_grads<F>(&self, obs: &DMatrix<f64>, mut dist_grad: F) -> DVector<f64>
+    fn backprop_output_grads<T: Real, F>(
+        &self,
+        net: &Mlp<T>,
+        obs: &DMatrix<T>,
+        mut dist_grad: F,
+    ) -> DVector<f64>
     where
         F: FnMut(usize, &[f64], &ActionDist, &mut [f64]),
     {
-        let cache = self.net.forward_cached(obs);
-        let out_dim = self.net.out_dim();
+        let cache = net.forward_cached(obs);
+        let out_dim = net.out_dim();
         let n = obs.ncols();
-        let mut upstream = DMatrix::zeros(out_dim, n);
+        let mut upstream = DMatrix::<T>::zeros(out_dim, n);
         let mut log_std_grad = DVector::zeros(self.n_log_std());
         let mut g = vec![0.0; out_dim + self.n_log_std()];
+        let mut out = vec![0.0; out_dim];
         let mut dist: Option<ActionDist> = None;
         for (i, col) in cache.output.column_iter().enumerate() {
+            out.iter_mut()
+                .zip(col.iter())
+                .for_each(|(o, v)| *o = v.cast_to_f64());
             let d = match dist.as_mut() {
                 Some(d) => {
-                    self.refill_dist(col.as_slice(), d);
+                    self.refill_dist(&out, d);
                     d
                 }
-                None => dist.insert(self.dist_from_output(col.as_slice())),
+                None => dist.insert(self.dist_from_output(&out)),
             };
-            dist_grad(i, col.as_slice(), d, &mut g);
-            upstream.column_mut(i).copy_from_slice(&g[..out_dim]);
+            dist_grad(i, &out, d, &mut g);
+            upstream
+                .column_mut(i)
+                .iter_mut()
+                .zip(&g[..out_dim])
+                .for_each(|(u, v)| *u = T::cast_from_f64(*v));
             if !log_std_grad.is_empty() {
                 for (k, v) in g[out_dim..].iter().enumerate() {
                     log_std_grad[k] += v;
                 }
             }
         }
-        let (net_grad, _) = self.net.backward(&cache, &upstream);
-        if log_std_grad.is_empty() {
-            net_grad
-        } else {
-            DVector::from_iterator(
-                self.n_params(),
-                net_grad.iter().chain(log_std_grad.iter()).copied(),
-            )
-        }
+        let (net_grad, _) = net.backward(&cache, &upstream);
+        let mut grad = DVector::zeros(net_grad.len() + log_std_grad.len());
+        let (net_part, log_std_part) = grad.as_mut_slice().split_at_mut(net_grad.len());
+        net_part
+            .iter_mut()
+            .zip(net_grad.iter())
+            .for_each(|(g, v)| *g = v.cast_to_f64());
+        log_std_part.copy_from_slice(log_std_grad.as_slice());
+        grad
     }
 
     /// The tangent of every sample's distribution parameters along a parameter direction `v`:
@@ -526,7 +598,7 @@ impl MlpPolicy {
             return Ok(self.grad_weighted_log_prob(obs, actions, weights));
         }
         let mut problem = None;
-        let grad = self.backprop_output_grads(obs, |i, out, d, g| {
+        let grad = self.backprop_output_grads(&self.net, obs, |i, out, d, g| {
             let score = match (d, &actions[i], scores) {
                 (
                     ActionDist::Categorical(_),

@@ -11,6 +11,9 @@
 //!
 //! Parameters can be read and written as one flat vector ([`Mlp::params`], [`Mlp::set_params`]):
 //! layer by layer, each weight matrix in column-major order followed by its bias.
+//!
+//! A network computes in `f64` by default; `Mlp<f32>` is the same network in single precision
+//! ([`Real`], [`Mlp::cast`]), as PPO can train with.
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -19,8 +22,10 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::error::{Error, Result};
 use crate::linalg::{gemm, matmul};
 
+mod real;
 mod tanh;
-pub use tanh::{tanh, tanh_in_place};
+pub use real::{Precision, Real};
+pub use tanh::{tanh, tanh_f32, tanh_in_place, tanh_in_place_f32};
 
 /// Element-wise nonlinearity applied after a dense layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -36,31 +41,31 @@ pub enum Activation {
 impl Activation {
     /// Derivative expressed through the output `a = f(z)` alone (all three allow it:
     /// `1 − a²`, `1[a > 0]`, `1`), so the backward pass needs only the activations.
-    fn derivative(self, a: f64) -> f64 {
+    fn derivative<T: Real>(self, a: T) -> T {
         match self {
-            Activation::Tanh => 1.0 - a * a,
+            Activation::Tanh => T::one() - a * a,
             Activation::Relu => {
-                if a > 0.0 {
-                    1.0
+                if a > T::zero() {
+                    T::one()
                 } else {
-                    0.0
+                    T::zero()
                 }
             }
-            Activation::Identity => 1.0,
+            Activation::Identity => T::one(),
         }
     }
 
     /// `z ← f(z)` in place.
-    fn apply_in_place(self, z: &mut DMatrix<f64>) {
+    fn apply_in_place<T: Real>(self, z: &mut DMatrix<T>) {
         match self {
-            Activation::Tanh => tanh_in_place(z.as_mut_slice()),
-            Activation::Relu => z.apply(|v| *v = v.max(0.0)),
+            Activation::Tanh => T::tanh_in_place(z.as_mut_slice()),
+            Activation::Relu => z.apply(|v| *v = v.max(T::zero())),
             Activation::Identity => {}
         }
     }
 
     /// `g ← g ⊙ f'(z)` in place, from the outputs `a = f(z)`.
-    fn scale_by_derivative(self, g: &mut DMatrix<f64>, a: &DMatrix<f64>) {
+    fn scale_by_derivative<T: Real>(self, g: &mut DMatrix<T>, a: &DMatrix<T>) {
         if self != Activation::Identity {
             g.zip_apply(a, |g, a| *g *= self.derivative(a));
         }
@@ -74,30 +79,32 @@ pub const PARALLEL_COLUMNS: usize = 256;
 
 /// One dense layer `z = W x + b` followed by an activation.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Dense {
+#[serde(bound = "")]
+pub struct Dense<T: Real = f64> {
     /// Weights, `out × in`.
-    pub w: DMatrix<f64>,
+    pub w: DMatrix<T>,
     /// Bias, length `out` — or empty for a layer without bias (`z = W x`), as a linear
     /// function of features needs.
-    pub b: DVector<f64>,
+    pub b: DVector<T>,
     /// Nonlinearity after the affine map.
     pub activation: Activation,
 }
 
-/// A stack of dense layers.
+/// A stack of dense layers, computing in `T` (`f64` unless said otherwise).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Mlp {
+#[serde(bound = "")]
+pub struct Mlp<T: Real = f64> {
     /// The layers, input to output.
-    pub layers: Vec<Dense>,
+    pub layers: Vec<Dense<T>>,
 }
 
 /// What [`Mlp::forward_cached`] keeps for the backward pass: each layer's input, and the
 /// network output.
 #[derive(Debug, Clone)]
-pub struct MlpCache {
-    inputs: Vec<DMatrix<f64>>,
+pub struct MlpCache<T: Real = f64> {
+    inputs: Vec<DMatrix<T>>,
     /// The network output `Y`.
-    pub output: DMatrix<f64>,
+    pub output: DMatrix<T>,
 }
 
 /// An orthogonal `rows × cols` matrix scaled by `gain` (orthonormal rows or columns, whichever are
@@ -129,7 +136,11 @@ pub fn orthogonal<R: Rng + ?Sized>(
 
 /// Checks that a flat parameter vector has the `expected` length of the `owner` it is written
 /// into (`"network"`, `"policy"`), naming both in the error.
-pub(crate) fn check_param_count(p: &DVector<f64>, expected: usize, owner: &str) -> Result<()> {
+pub(crate) fn check_param_count<T: Real>(
+    p: &DVector<T>,
+    expected: usize,
+    owner: &str,
+) -> Result<()> {
     if p.len() == expected {
         Ok(())
     } else {
@@ -187,6 +198,65 @@ impl Mlp {
         Ok(Mlp { layers })
     }
 
+    /// A linear map `y = W x` without bias or nonlinearity, with `W = 0`: the linear-softmax
+    /// policies and linear value functions of the textbook examples (`h(s, a) = θᵀ x(s, a)`).
+    pub fn linear(in_dim: usize, out_dim: usize) -> Result<Self> {
+        crate::error::check_at_least("in_dim", in_dim, 1)?;
+        crate::error::check_at_least("out_dim", out_dim, 1)?;
+        Ok(Mlp {
+            layers: vec![Dense {
+                w: DMatrix::zeros(out_dim, in_dim),
+                b: DVector::zeros(0),
+                activation: Activation::Identity,
+            }],
+        })
+    }
+}
+
+impl<T: Real> Mlp<T> {
+    /// The same network in another precision, every parameter rounded to the nearest `U`
+    /// (exact from `f32` to `f64`, and from a type to itself).
+    pub fn cast<U: Real>(&self) -> Mlp<U> {
+        Mlp {
+            layers: self
+                .layers
+                .iter()
+                .map(|l| Dense {
+                    w: l.w.map(|v| U::cast_from_f64(v.cast_to_f64())),
+                    b: l.b.map(|v| U::cast_from_f64(v.cast_to_f64())),
+                    activation: l.activation,
+                })
+                .collect(),
+        }
+    }
+
+    /// Overwrites all parameters from a flat `f64` vector laid out as [`Mlp::params`], each
+    /// rounded to `T`: how a network computing in `f32` follows parameters an optimizer keeps in
+    /// `f64`.
+    pub fn set_params_from_f64(&mut self, p: &[f64]) -> Result<()> {
+        if p.len() != self.n_params() {
+            return Err(Error::invalid(
+                "params.len()",
+                p.len(),
+                format!(
+                    "must equal the network's parameter count {}",
+                    self.n_params()
+                ),
+            ));
+        }
+        let mut o = 0;
+        for l in &mut self.layers {
+            for part in [l.w.as_mut_slice(), l.b.as_mut_slice()] {
+                let n = part.len();
+                for (x, v) in part.iter_mut().zip(&p[o..o + n]) {
+                    *x = T::cast_from_f64(*v);
+                }
+                o += n;
+            }
+        }
+        Ok(())
+    }
+
     /// Input width.
     pub fn in_dim(&self) -> usize {
         self.layers[0].w.ncols()
@@ -203,28 +273,14 @@ impl Mlp {
     }
 
     /// `W X + b 1ᵀ`: the bias is broadcast into the output first, then the product added to it.
-    fn affine(layer: &Dense, x: &DMatrix<f64>) -> DMatrix<f64> {
+    fn affine(layer: &Dense<T>, x: &DMatrix<T>) -> DMatrix<T> {
         let rows = layer.w.nrows();
         if layer.b.is_empty() {
             return matmul(&layer.w, false, x, false);
         }
         let mut z = DMatrix::from_fn(rows, x.ncols(), |i, _| layer.b[i]);
-        gemm(1.0, &layer.w, false, x, false, 1.0, &mut z);
+        gemm(T::one(), &layer.w, false, x, false, T::one(), &mut z);
         z
-    }
-
-    /// A linear map `y = W x` without bias or nonlinearity, with `W = 0`: the linear-softmax
-    /// policies and linear value functions of the textbook examples (`h(s, a) = θᵀ x(s, a)`).
-    pub fn linear(in_dim: usize, out_dim: usize) -> Result<Self> {
-        crate::error::check_at_least("in_dim", in_dim, 1)?;
-        crate::error::check_at_least("out_dim", out_dim, 1)?;
-        Ok(Mlp {
-            layers: vec![Dense {
-                w: DMatrix::zeros(out_dim, in_dim),
-                b: DVector::zeros(0),
-                activation: Activation::Identity,
-            }],
-        })
     }
 
     /// `Y = f(X)` for a batch `X` (`in_dim × batch`).
@@ -232,7 +288,7 @@ impl Mlp {
     /// A batch of [`PARALLEL_COLUMNS`] or more is split in two halves of columns computed on two
     /// threads: each output column depends on its own input column alone, through the same
     /// products in the same order, so the result is bitwise the same for any thread count.
-    pub fn forward(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+    pub fn forward(&self, x: &DMatrix<T>) -> DMatrix<T> {
         let n = x.ncols();
         if n < PARALLEL_COLUMNS || rayon::current_num_threads() < 2 {
             return self.forward_serial(x);
@@ -249,7 +305,7 @@ impl Mlp {
     }
 
     /// [`Mlp::forward`] on the calling thread alone.
-    fn forward_serial(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+    fn forward_serial(&self, x: &DMatrix<T>) -> DMatrix<T> {
         let mut a = x.clone();
         for layer in &self.layers {
             a = Self::affine(layer, &a);
@@ -259,13 +315,13 @@ impl Mlp {
     }
 
     /// Output for a single input vector.
-    pub fn forward_one(&self, x: &[f64]) -> DVector<f64> {
+    pub fn forward_one(&self, x: &[T]) -> DVector<T> {
         let xm = DMatrix::from_column_slice(x.len(), 1, x);
         self.forward(&xm).column(0).into_owned()
     }
 
     /// Forward pass that keeps what [`Mlp::backward`] needs.
-    pub fn forward_cached(&self, x: &DMatrix<f64>) -> MlpCache {
+    pub fn forward_cached(&self, x: &DMatrix<T>) -> MlpCache<T> {
         let mut inputs = Vec::with_capacity(self.layers.len());
         let mut a = x.clone();
         for layer in &self.layers {
@@ -282,7 +338,7 @@ impl Mlp {
     ///
     /// Per layer, with `Z = W X + b`, `A = f(Z)`: `Z̄ = Ā ⊙ f'(Z)`, `W̄ = Z̄ Xᵀ`,
     /// `b̄ = Z̄ 1`, `X̄ = Wᵀ Z̄`.
-    pub fn backward(&self, cache: &MlpCache, dy: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    pub fn backward(&self, cache: &MlpCache<T>, dy: &DMatrix<T>) -> (DVector<T>, DMatrix<T>) {
         let mut grad = DVector::zeros(self.n_params());
         let offsets = self.offsets();
         let mut upstream = dy.clone();
@@ -310,7 +366,7 @@ impl Mlp {
     /// as [`Mlp::params`]).
     ///
     /// Per layer: `Ż = Ẇ X + W Ẋ + ḃ`, `Ȧ = f'(Z) ⊙ Ż`, starting from `Ẋ = 0`.
-    pub fn jvp(&self, x: &DMatrix<f64>, v: &DVector<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub fn jvp(&self, x: &DMatrix<T>, v: &DVector<T>) -> (DMatrix<T>, DMatrix<T>) {
         let offsets = self.offsets();
         let mut a = x.clone();
         let mut da = DMatrix::zeros(x.nrows(), x.ncols());
@@ -319,7 +375,7 @@ impl Mlp {
             let mut next = Self::affine(layer, &a);
             layer.activation.apply_in_place(&mut next);
             let mut dz = matmul(&dw, false, &a, false);
-            gemm(1.0, &layer.w, false, &da, false, 1.0, &mut dz);
+            gemm(T::one(), &layer.w, false, &da, false, T::one(), &mut dz);
             if !db.is_empty() {
                 for mut col in dz.column_iter_mut() {
                     col += &db;
@@ -344,12 +400,7 @@ impl Mlp {
             .collect()
     }
 
-    fn split_layer(
-        &self,
-        v: &DVector<f64>,
-        offset: usize,
-        l: usize,
-    ) -> (DMatrix<f64>, DVector<f64>) {
+    fn split_layer(&self, v: &DVector<T>, offset: usize, l: usize) -> (DMatrix<T>, DVector<T>) {
         let (rows, cols) = self.layers[l].w.shape();
         let w = DMatrix::from_column_slice(rows, cols, &v.as_slice()[offset..offset + rows * cols]);
         let nb = self.layers[l].b.len();
@@ -360,7 +411,7 @@ impl Mlp {
     }
 
     /// All parameters as one flat vector: per layer, `W` column-major then `b`.
-    pub fn params(&self) -> DVector<f64> {
+    pub fn params(&self) -> DVector<T> {
         let mut p = Vec::with_capacity(self.n_params());
         for l in &self.layers {
             p.extend_from_slice(l.w.as_slice());
@@ -370,7 +421,7 @@ impl Mlp {
     }
 
     /// Overwrites all parameters from a flat vector laid out as [`Mlp::params`].
-    pub fn set_params(&mut self, p: &DVector<f64>) -> Result<()> {
+    pub fn set_params(&mut self, p: &DVector<T>) -> Result<()> {
         check_param_count(p, self.n_params(), "network")?;
         let mut o = 0;
         for l in &mut self.layers {

@@ -6,6 +6,7 @@ use clap::Args;
 use rlbook::checkpoint;
 use rlbook::env::{self, EnvId};
 use rlbook::error::{Error, Result};
+use rlbook::nn::Precision;
 use rlbook::pg::ppo::{PolicyObjective, Ppo, PpoConfig, PpoRun};
 use rlbook::presets;
 use rlbook::runlog::write_run;
@@ -89,6 +90,11 @@ pub struct PpoArgs {
     /// Anneal the learning rate linearly to 0.
     #[arg(long, value_name = "BOOL")]
     anneal_lr: Option<bool>,
+    /// The precision the actor's and the critic's networks compute in: `f64`, or `f32` (twice
+    /// the SIMD width, as CleanRL and SB3 compute; Adam and the losses stay in f64)
+    /// [default: f64].
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
     #[command(flatten)]
     common: Common,
     #[command(flatten)]
@@ -97,7 +103,7 @@ pub struct PpoArgs {
 
 impl PpoArgs {
     /// Each configuration flag with whether it was given: refused with `--resume`.
-    fn config_flags(&self) -> [(&'static str, bool); 23] {
+    fn config_flags(&self) -> [(&'static str, bool); 24] {
         [
             ("--env", self.env.is_some()),
             ("--seed", self.common.seed.is_some()),
@@ -122,6 +128,7 @@ impl PpoArgs {
             ("--norm-obs", self.norm_obs.is_some()),
             ("--norm-reward", self.norm_reward.is_some()),
             ("--anneal-lr", self.anneal_lr.is_some()),
+            ("--precision", self.precision.is_some()),
         ]
     }
 
@@ -154,6 +161,7 @@ impl PpoArgs {
             norm_obs: self.norm_obs.unwrap_or(d.norm_obs),
             norm_reward: self.norm_reward.unwrap_or(d.norm_reward),
             anneal_lr: self.anneal_lr.unwrap_or(d.anneal_lr),
+            precision: self.precision.unwrap_or(d.precision),
             ..d
         }
     }

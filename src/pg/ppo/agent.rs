@@ -12,16 +12,16 @@ use super::buffer::RolloutBuffer;
 use super::checkpoint::PpoState;
 use super::config::{PolicyObjective, PpoConfig};
 use super::loss::{
-    clipped_loss_and_grad, minibatch_loss_and_grad, surrogate_loss_and_grad, value_loss_and_grad,
-    EpochStats, PolicyLoss, SampleLosses, ValueLoss,
+    clipped_loss_and_grad, minibatch_loss_and_grad, minibatch_loss_and_grad_on,
+    surrogate_loss_and_grad, value_loss_and_grad, EpochStats, PolicyLoss, SampleLosses, ValueLoss,
 };
 use super::run::{PpoLog, PpoRun, TrainedPolicy};
 use crate::env::normalize::{RewardScale, RunningNorm};
 use crate::env::{self, Action, VecEnv, VecStep};
 use crate::error::{Error, Result};
-use crate::nn::Activation;
+use crate::nn::{Activation, Mlp, Precision};
 use crate::optim::{clip_grad_norm, linear_anneal, Adam};
-use crate::policy::MlpPolicy;
+use crate::policy::{ActionDist, MlpPolicy};
 use crate::stats;
 use crate::value::ValueFunction;
 
@@ -40,12 +40,83 @@ use crate::value::ValueFunction;
 /// ```
 pub struct Ppo {
     pub(super) state: PpoState,
+    compute: Compute,
     scratch: RolloutScratch,
     pub(super) envs: VecEnv,
     pub(super) buffer: RolloutBuffer,
     pub(super) policy_loss: PolicyLoss,
     pub(super) value_loss: ValueLoss,
     pub(super) running_since: Instant,
+}
+
+/// The networks PPO's passes run through ([`PpoConfig::precision`]): the actor's and the
+/// critic's own, or copies of them in `f32` that follow the `f64` parameters Adam keeps.
+enum Compute {
+    F64,
+    F32 { actor: Mlp<f32>, critic: Mlp<f32> },
+}
+
+impl Compute {
+    fn new(precision: Precision, policy: &MlpPolicy, value: &ValueFunction) -> Self {
+        match precision {
+            Precision::F64 => Compute::F64,
+            Precision::F32 => Compute::F32 {
+                actor: policy.net.cast(),
+                critic: value.net.cast(),
+            },
+        }
+    }
+
+    /// `π(·|s)` for every column of `obs`.
+    fn dists(&self, policy: &MlpPolicy, obs: &DMatrix<f64>) -> Vec<ActionDist> {
+        match self {
+            Compute::F64 => policy.dists(obs),
+            Compute::F32 { actor, .. } => policy.dists_on(actor, &obs.map(|v| v as f32)),
+        }
+    }
+
+    /// `V(s)` for every column of `obs`.
+    fn values(&self, value: &ValueFunction, obs: &DMatrix<f64>) -> Vec<f64> {
+        match self {
+            Compute::F64 => value.predict(obs),
+            Compute::F32 { critic, .. } => {
+                let v = critic.forward(&obs.map(|v| v as f32));
+                v.iter().map(|&v| f64::from(v)).collect()
+            }
+        }
+    }
+
+    /// Gives what the next minibatch computes with the parameters Adam has just written (the
+    /// actor's with its `log σ`, then the critic's): the actor and the critic themselves, or
+    /// their `f32` copies and the policy's `log σ`, in which case the `f64` networks take theirs
+    /// after the epochs.
+    fn follow(
+        &mut self,
+        policy: &mut MlpPolicy,
+        value: &mut ValueFunction,
+        params: &[f64],
+    ) -> Result<()> {
+        match self {
+            Compute::F64 => write_actor_critic(policy, value, params),
+            Compute::F32 { actor, critic } => {
+                let (n_net, n_pi) = (actor.n_params(), policy.n_params());
+                actor.set_params_from_f64(&params[..n_net])?;
+                policy.set_head_params_from_slice(&params[n_net..n_pi])?;
+                critic.set_params_from_f64(&params[n_pi..])
+            }
+        }
+    }
+}
+
+/// Writes the flat parameters of the actor (with its `log σ`) and then the critic into them.
+fn write_actor_critic(
+    policy: &mut MlpPolicy,
+    value: &mut ValueFunction,
+    params: &[f64],
+) -> Result<()> {
+    let n_pi = policy.n_params();
+    policy.set_params_from_slice(&params[..n_pi])?;
+    value.net.set_params_from_f64(&params[n_pi..])
 }
 
 /// What one rollout step reuses instead of allocating: the observations the networks see, the
@@ -136,8 +207,10 @@ impl Ppo {
             actions: Vec::with_capacity(state.config.num_envs),
             step: VecStep::default(),
         };
+        let compute = Compute::new(state.config.precision, &state.policy, &state.value);
         Ppo {
             state,
+            compute,
             scratch,
             envs,
             buffer,
@@ -239,7 +312,7 @@ impl Ppo {
                 obs.column_iter_mut()
                     .for_each(|mut c| norm.apply_in_place(c.as_mut_slice()));
             }
-            let dists = s.policy.dists(&*obs);
+            let dists = self.compute.dists(&s.policy, obs);
             let acts = &mut self.scratch.actions;
             acts.clear();
             acts.extend(dists.iter().map(|d| d.sample(&mut s.rng)));
@@ -279,7 +352,7 @@ impl Ppo {
         }
         // V_old of every sample in one pass: the critic does not change during the rollout, and
         // each column of a network's output depends on its own input column alone.
-        buf.values = s.value.predict(&buf.obs);
+        buf.values = self.compute.values(&s.value, &buf.obs);
         s.env_steps += buf.len();
         Ok((finished_returns, finished_lengths))
     }
@@ -290,13 +363,14 @@ impl Ppo {
     fn bootstrap(&mut self) {
         let obs_dim = self.buffer.obs.nrows();
         let now = DMatrix::from_column_slice(obs_dim, self.buffer.n_envs, self.envs.obs());
-        let last_values = self.state.value.predict(&self.normalized(now));
+        let value = &self.state.value;
+        let last_values = self.compute.values(value, &self.normalized(now));
         let finals = &self.buffer.truncated_finals;
         let truncated_values = if finals.is_empty() {
             Vec::new()
         } else {
             let raw = DMatrix::from_fn(obs_dim, finals.len(), |i, j| finals[j].1[i]);
-            self.state.value.predict(&self.normalized(raw))
+            self.compute.values(value, &self.normalized(raw))
         };
         self.buffer.bootstrap(&last_values, &truncated_values);
     }
@@ -327,18 +401,21 @@ impl Ppo {
             order.shuffle(&mut s.rng);
             stats = EpochStats::default();
             for mb in order.chunks(minibatch_size) {
-                let (mut grad, mb_stats) = minibatch_loss_and_grad(
-                    &s.policy,
-                    &s.value,
-                    &self.buffer,
-                    mb,
-                    config,
-                    SampleLosses {
-                        policy: self.policy_loss,
-                        value: self.value_loss,
-                        kl_beta,
-                    },
-                );
+                let losses = SampleLosses {
+                    policy: self.policy_loss,
+                    value: self.value_loss,
+                    kl_beta,
+                };
+                let buffer = &self.buffer;
+                let (mut grad, mb_stats) = match &self.compute {
+                    Compute::F64 => {
+                        minibatch_loss_and_grad(&s.policy, &s.value, buffer, mb, config, losses)
+                    }
+                    Compute::F32 { actor, critic } => {
+                        let nets = (actor, critic);
+                        minibatch_loss_and_grad_on(&s.policy, nets, buffer, mb, config, losses)
+                    }
+                };
                 stats.add(&mb_stats);
                 if let Some(max) = config.max_grad_norm {
                     clip_grad_norm(&mut grad, max);
@@ -350,15 +427,14 @@ impl Ppo {
                         iteration,
                     });
                 }
-                s.policy.set_params(&params.rows(0, n_pi).into_owned())?;
-                s.value
-                    .net
-                    .set_params(&params.rows(n_pi, params.len() - n_pi).into_owned())?;
+                self.compute
+                    .follow(&mut s.policy, &mut s.value, params.as_slice())?;
             }
             if config.target_kl.is_some_and(|kl| stats.approx_kl() > kl) {
                 break;
             }
         }
+        write_actor_critic(&mut s.policy, &mut s.value, params.as_slice())?;
         Ok((stats, epochs))
     }
     // ANCHOR_END: epochs
@@ -370,9 +446,9 @@ impl Ppo {
     /// Returns `d` and the β this update used (NaN for the clipped objective).
     fn adapt_beta(&mut self) -> (f64, f64) {
         let s = &mut self.state;
-        let kls: Vec<f64> = s
-            .policy
-            .dists(&self.buffer.obs)
+        let kls: Vec<f64> = self
+            .compute
+            .dists(&s.policy, &self.buffer.obs)
             .iter()
             .zip(&self.buffer.old_dists)
             .map(|(new, old)| old.kl(new))

@@ -106,6 +106,12 @@ pub struct PpoConfig {
     /// updates, by factors of 2).
     #[serde(default = "default_kl_beta0")]
     pub kl_beta0: f64,
+    /// The precision the actor's and the critic's networks compute in. `f64` by default; with
+    /// `f32` the forward and backward passes run in single precision (twice the SIMD width, as
+    /// CleanRL and SB3 compute) while Adam, the distributions and the losses stay in `f64`, and
+    /// the networks follow the `f64` parameters after every step.
+    #[serde(default)]
+    pub precision: crate::nn::Precision,
 }
 
 impl Default for PpoConfig {
@@ -137,6 +143,7 @@ impl Default for PpoConfig {
             objective: PolicyObjective::Clipped,
             kl_target: default_kl_target(),
             kl_beta0: default_kl_beta0(),
+            precision: crate::nn::Precision::F64,
         }
     }
 }

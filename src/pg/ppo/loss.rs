@@ -5,6 +5,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::buffer::RolloutBuffer;
 use super::config::PpoConfig;
+use crate::nn::{Mlp, Real};
 use crate::policy::{ActionDist, MlpPolicy};
 use crate::stats;
 use crate::value::ValueFunction;
@@ -161,6 +162,21 @@ impl EpochStats {
     }
 }
 
+/// One minibatch's loss and its gradient with respect to (θ, φ) through the policy's and the
+/// value function's own networks ([`minibatch_loss_and_grad_on`] with `policy.net` and
+/// `value.net`).
+pub fn minibatch_loss_and_grad(
+    policy: &MlpPolicy,
+    value: &ValueFunction,
+    buffer: &RolloutBuffer,
+    mb: &[usize],
+    config: &PpoConfig,
+    losses: SampleLosses,
+) -> (DVector<f64>, MinibatchStats) {
+    let nets = (&policy.net, &value.net);
+    minibatch_loss_and_grad_on(policy, nets, buffer, mb, config, losses)
+}
+
 // ANCHOR: minibatch_loss
 /// One minibatch's loss and its gradient with respect to (θ, φ), the actor's parameters then
 /// the critic's:
@@ -174,10 +190,12 @@ impl EpochStats {
 /// `losses`. With `losses.kl_beta = Some(β)` each sample's `ℓ` also carries the penalty
 /// `β KL(π_old(·|s) ‖ π_θ(·|s))` ([`kl_penalty_and_grad`], the adaptive-KL objective). `mb`
 /// holds the minibatch's sample indices into `buffer`, whose advantages and returns must be
-/// computed.
-pub fn minibatch_loss_and_grad(
+/// computed. `actor` and `critic` are the networks the passes run through: the policy's and
+/// the value function's own, or their copies in `f32` ([`crate::nn::Precision`]); the losses
+/// and the returned gradient are `f64` either way.
+pub fn minibatch_loss_and_grad_on<T: Real>(
     policy: &MlpPolicy,
-    value: &ValueFunction,
+    (actor, critic): (&Mlp<T>, &Mlp<T>),
     buffer: &RolloutBuffer,
     mb: &[usize],
     config: &PpoConfig,
@@ -185,7 +203,9 @@ pub fn minibatch_loss_and_grad(
 ) -> (DVector<f64>, MinibatchStats) {
     let m = mb.len() as f64;
     let obs_dim = buffer.obs.nrows();
-    let mb_obs = DMatrix::from_fn(obs_dim, mb.len(), |i, j| buffer.obs[(i, mb[j])]);
+    let mb_obs = DMatrix::from_fn(obs_dim, mb.len(), |i, j| {
+        T::cast_from_f64(buffer.obs[(i, mb[j])])
+    });
     let mut adv: Vec<f64> = mb.iter().map(|&k| buffer.advantages[k]).collect();
     if config.norm_adv && adv.len() > 1 {
         let (mean, std) = (stats::mean(&adv), stats::std_sample(&adv));
@@ -202,7 +222,7 @@ pub fn minibatch_loss_and_grad(
             let mut s = MinibatchStats::with_capacity(mb.len());
             // The score and the entropy gradient of one sample at a time, reused.
             let (mut score, mut dh) = (Vec::new(), Vec::new());
-            let grad = policy.backprop_dist_grads_into(&mb_obs, |j, d: &ActionDist, g| {
+            let grad = policy.backprop_dist_grads_on(actor, &mb_obs, |j, d: &ActionDist, g| {
                 let k = mb[j];
                 let log_ratio = d.log_prob(&buffer.actions[k]) - buffer.log_probs[k];
                 let ratio = log_ratio.exp();
@@ -235,27 +255,30 @@ pub fn minibatch_loss_and_grad(
         // ANCHOR: minibatch_grads_critic
         // Critic: ∂/∂φ of c_v · mean(value loss).
         || {
-            let cache = value.net.forward_cached(&mb_obs);
+            let cache = critic.forward_cached(&mb_obs);
             let mut value_losses = Vec::with_capacity(mb.len());
             let upstream = DMatrix::from_fn(1, mb.len(), |_, j| {
                 let k = mb[j];
                 let (l, g) = (losses.value)(
-                    cache.output[(0, j)],
+                    cache.output[(0, j)].cast_to_f64(),
                     buffer.values[k],
                     buffer.returns[k],
                     clip,
                 );
                 value_losses.push(l);
-                config.vf_coef * g / m
+                T::cast_from_f64(config.vf_coef * g / m)
             });
-            (value.net.backward(&cache, &upstream).0, value_losses)
+            (critic.backward(&cache, &upstream).0, value_losses)
         },
     );
     samples.value_loss = value_loss;
-    let grad = DVector::from_iterator(
-        grad_pi.len() + grad_v.len(),
-        grad_pi.iter().chain(grad_v.iter()).copied(),
-    );
+    let mut grad = DVector::zeros(grad_pi.len() + grad_v.len());
+    let (pi_part, v_part) = grad.as_mut_slice().split_at_mut(grad_pi.len());
+    pi_part.copy_from_slice(grad_pi.as_slice());
+    v_part
+        .iter_mut()
+        .zip(grad_v.iter())
+        .for_each(|(g, v)| *g = v.cast_to_f64());
     (grad, samples)
 }
 // ANCHOR_END: minibatch_grads_critic

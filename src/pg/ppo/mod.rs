@@ -34,8 +34,9 @@ pub use buffer::RolloutBuffer;
 pub use checkpoint::{load_trained_policy, PpoState};
 pub use config::{PolicyObjective, PpoConfig};
 pub use loss::{
-    clipped_loss_and_grad, kl_penalty_and_grad, minibatch_loss_and_grad, surrogate_loss_and_grad,
-    value_loss_and_grad, EpochStats, MinibatchStats, PolicyLoss, SampleLosses, ValueLoss,
+    clipped_loss_and_grad, kl_penalty_and_grad, minibatch_loss_and_grad,
+    minibatch_loss_and_grad_on, surrogate_loss_and_grad, value_loss_and_grad, EpochStats,
+    MinibatchStats, PolicyLoss, SampleLosses, ValueLoss,
 };
 pub use run::{PpoLog, PpoRun, TrainedPolicy};
 
