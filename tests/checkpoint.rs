@@ -124,7 +124,7 @@ fn checkpoint_params(dir: &TempDir) -> serde_json::Value {
 
 #[test]
 fn thread_count_does_not_change_results() {
-    let runs: [&[&str]; 5] = [
+    let runs: [&[&str]; 6] = [
         &[
             "reinforce",
             "--iters",
@@ -138,6 +138,17 @@ fn thread_count_does_not_change_results() {
         &["trpo", "--env", "pendulum", "--iters", "3", "--seed", "5"],
         &["ppo", "--steps", "1536", "--seed", "5"],
         &["ppo", "--env", "pendulum", "--steps", "6144", "--seed", "5"],
+        &[
+            "ppo",
+            "--env",
+            "pendulum",
+            "--steps",
+            "6144",
+            "--seed",
+            "5",
+            "--precision",
+            "f32",
+        ],
     ];
     for (k, args) in runs.iter().enumerate() {
         let one = TempDir::new(&format!("ckpt-threads1-{k}"));

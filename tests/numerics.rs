@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rlbook::dist::{Categorical, DiagGaussian};
 use rlbook::linalg::{conjugate_gradient, gemm, matmul};
-use rlbook::nn::{orthogonal, tanh, tanh_in_place, Activation, Mlp};
+use rlbook::nn::{orthogonal, tanh, tanh_f32, tanh_in_place, tanh_in_place_f32, Activation, Mlp};
 use rlbook::optim::{clip_grad_norm, linear_anneal, Adam, Sgd};
 
 const H: f64 = 1e-5;
@@ -392,6 +392,87 @@ fn fast_tanh_matches_libm() {
     for (x, y) in xs.iter().zip(&slice) {
         assert_eq!(y.to_bits(), tanh(*x).to_bits(), "slice vs scalar at {x}");
     }
+}
+
+/// The single-precision `tanh` against the double-precision one on a dense grid: within a few
+/// `f32` roundings absolutely and relatively (an `f32` ulp near 1 is 6e-8, near 0 relative
+/// 6e-8), exactly odd, saturating at ±1, NaN kept, and the slice form equal to the scalar one.
+#[test]
+fn single_precision_tanh_is_within_a_few_roundings() {
+    let mut xs: Vec<f32> = (-120_000..=120_000).map(|i| i as f32 * 1e-4).collect();
+    xs.extend([
+        1e-30, -1e-30, 1e-6, 0.2499, 0.25, 8.9, 9.0, 9.5, 80.0, -80.0,
+    ]);
+    let (mut worst_abs, mut worst_rel): (f64, f64) = (0.0, 0.0);
+    for &x in &xs {
+        let (ours, exact) = (f64::from(tanh_f32(x)), f64::from(x).tanh());
+        worst_abs = worst_abs.max((ours - exact).abs());
+        if x != 0.0 {
+            worst_rel = worst_rel.max(((ours - exact) / exact).abs());
+        }
+        assert_eq!(tanh_f32(-x), -tanh_f32(x), "odd symmetry at {x}");
+    }
+    assert!(worst_abs <= 2.5e-7, "worst absolute error {worst_abs:e}");
+    assert!(worst_rel <= 5e-7, "worst relative error {worst_rel:e}");
+    assert_eq!(tanh_f32(20.0), 1.0);
+    assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
+    assert!(tanh_f32(f32::NAN).is_nan());
+    let mut slice = xs.clone();
+    tanh_in_place_f32(&mut slice);
+    for (x, y) in xs.iter().zip(&slice) {
+        assert_eq!(
+            y.to_bits(),
+            tanh_f32(*x).to_bits(),
+            "slice vs scalar at {x}"
+        );
+    }
+}
+
+/// A network cast to `f32` and back holds its parameters rounded to `f32`, and its forward
+/// and backward passes agree with the `f64` network's to single precision (relative 1e-5 of
+/// the largest entry, a few hundred `f32` roundings along a 64-wide sum).
+#[test]
+fn a_network_in_single_precision_agrees_to_single_precision() {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+    let net = Mlp::new(
+        &[4, 64, 64, 2],
+        Activation::Tanh,
+        Activation::Identity,
+        1.0,
+        &mut rng,
+    )
+    .unwrap();
+    let single: Mlp<f32> = net.cast();
+    let back: Mlp<f64> = single.cast();
+    for (a, b) in net.params().iter().zip(back.params().iter()) {
+        assert_eq!(*b, f64::from(*a as f32));
+    }
+    let x = DMatrix::from_fn(4, 128, |i, j| ((i * 31 + j * 7) % 23) as f64 / 11.5 - 1.0);
+    let dy = DMatrix::from_fn(2, 128, |i, j| ((i + 3 * j) % 5) as f64 / 5.0 - 0.4);
+    let close = |a: &[f64], b: &[f64], what: &str| {
+        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(
+            worst <= 1e-5 * scale,
+            "{what}: {worst:e} against scale {scale:e}"
+        );
+    };
+    let y64 = net.forward(&x);
+    let y32 = single.forward(&x.map(|v| v as f32)).map(f64::from);
+    close(y64.as_slice(), y32.as_slice(), "forward");
+    let (g64, _) = net.backward(&net.forward_cached(&x), &dy);
+    let cache = single.forward_cached(&x.map(|v| v as f32));
+    let (g32, _) = single.backward(&cache, &dy.map(|v| v as f32));
+    close(g64.as_slice(), g32.map(f64::from).as_slice(), "backward");
+    // Parameters written from f64 are rounded, and a wrong length is refused.
+    let mut copy: Mlp<f32> = single.clone();
+    copy.set_params_from_f64(net.params().as_slice()).unwrap();
+    assert_eq!(copy, single);
+    let err = copy.set_params_from_f64(&[0.0; 3]).unwrap_err().to_string();
+    assert!(err.contains("params.len()") && err.contains('3'), "{err}");
 }
 
 /// `gemm` with every transpose combination against nalgebra's own products.

@@ -155,6 +155,19 @@ fn pendulum_with_the_adaptive_kl_penalty_resumes_bitwise() {
 }
 
 #[test]
+fn runs_in_single_precision_resume_bitwise() {
+    // The f32 copies of the networks are rebuilt from the checkpoint's f64 parameters, which
+    // they follow after every step of the run that never stopped.
+    for (config, name) in [(cartpole(), "cartpole-f32"), (pendulum(), "pendulum-f32")] {
+        let config = PpoConfig {
+            precision: rlbook::nn::Precision::F32,
+            ..config
+        };
+        assert_resume_is_bitwise(&config, name);
+    }
+}
+
+#[test]
 fn normalized_pendulum_resumes_bitwise() {
     // The robots' setting: CleanRL's continuous-action configuration, observations and rewards
     // normalized, one env, annealed lr; 4 updates of 512 steps.

@@ -98,13 +98,13 @@ pub fn tanh_in_place(xs: &mut [f64]) {
 }
 
 /// Above this, `1 − 2/(e^{2x} + 1)` rounds to exactly 1 in `f32`.
-const SATURATION_F32: f32 = 9.0;
+const SATURATION_F32: f32 = 9.5;
 /// Below this, the odd Taylor series to `x⁹` is used in `f32` (its first omitted term is
 /// `< 10⁻⁸` relative at the boundary), which keeps full relative accuracy where `1 − 2/(e^{2x}+1)`
 /// would cancel.
 const SMALL_F32: f32 = 0.25;
 
-/// `e^y` for `0 ≤ y ≤ 18` in `f32`: the scheme of `exp_nonnegative` with Taylor degree 7
+/// `e^y` for `0 ≤ y ≤ 19` in `f32`: the scheme of `exp_nonnegative` with Taylor degree 7
 /// (truncation `< 6·10⁻⁹` relative, under half an `f32` ulp).
 #[inline(always)]
 fn exp_nonnegative_f32(y: f32) -> f32 {
@@ -126,15 +126,15 @@ fn exp_nonnegative_f32(y: f32) -> f32 {
     ] {
         p = p * r + inv_factorial;
     }
-    // The low bits of `shifted` hold n; 2ⁿ has biased exponent n + 127 (0 ≤ n ≤ 26 here).
+    // The low bits of `shifted` hold n; 2ⁿ has biased exponent n + 127 (0 ≤ n ≤ 28 here).
     let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
     let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
     p * two_n
 }
 
 /// `tanh(x)` in `f32` by the same scheme as [`tanh`] (one value; [`tanh_in_place_f32`] for
-/// slices). Measured against `f64`'s `tanh` over `[−12, 12]`: error ≤ 2·10⁻⁷ absolute and
-/// relative (see `tests/numerics.rs`).
+/// slices). Measured against `f64`'s `tanh` over `[−12, 12]`: error ≤ 2.5·10⁻⁷ absolute and
+/// 5·10⁻⁷ relative (see `tests/numerics.rs`).
 #[inline(always)]
 pub fn tanh_f32(x: f32) -> f32 {
     let ax = x.abs();
