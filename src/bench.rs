@@ -19,7 +19,7 @@ pub const BENCHMARKS: &[(&str, &str)] = &[
     ("robots", "rapier robots: steps per second under random actions, one env and a VecEnv of 8 (sequential, parallel, and as it chooses by itself)"),
     ("mlp", "MLP forward + backward throughput (samples per second)"),
     ("npg_solve", "natural-gradient direction: explicit Cholesky solve vs 10 CG iterations as d grows (writes bench_npg_solve.svg)"),
-    ("ppo", "end-to-end PPO: CartPole-v1 with CleanRL's configuration (500k steps) and Pendulum-v1 (100k steps), 5 seeds each and their median"),
+    ("ppo", "end-to-end PPO: CartPole-v1 with CleanRL's configuration (500k steps) and Pendulum-v1 (100k steps), networks in f64 and in f32, 5 seeds each and their median"),
 ];
 
 /// Runs one benchmark (or all) and returns the lines to print.
@@ -217,22 +217,26 @@ pub fn npg_solve(out_dir: &Path) -> Result<Vec<String>> {
 
 /// PPO end to end: wall time, steps per second and final return (mean of the last 5 updates'
 /// finished episodes) per seed, for CartPole-v1 (CleanRL's configuration, 500k steps) and
-/// Pendulum-v1 (rl-zoo's settings, 100k steps), and for each task the median over the seeds.
+/// Pendulum-v1 (rl-zoo's settings, 100k steps), with the networks in `f64` (the default) and in
+/// `f32`, and for each task and precision the median over the seeds.
 pub fn ppo_end_to_end() -> Result<Vec<String>> {
+    use crate::nn::Precision;
     use crate::pg::ppo::{train, PpoConfig};
     use crate::stats::median;
     let mut lines = vec![
-        "| task | seed | wall (s) | steps/s | final return |".to_string(),
-        "|---|---:|---:|---:|---:|".to_string(),
+        "| task | precision | seed | wall (s) | steps/s | final return |".to_string(),
+        "|---|---|---:|---:|---:|---:|".to_string(),
     ];
-    for (task, base) in [
+    let tasks = [
         ("CartPole-v1, 500k steps", PpoConfig::default()),
         ("Pendulum-v1, 100k steps", PpoConfig::pendulum()),
-    ] {
+    ];
+    for ((task, base), precision) in tasks.iter().flat_map(|t| Precision::ALL.map(|p| (t, p))) {
         let (mut walls, mut rates, mut returns) = (Vec::new(), Vec::new(), Vec::new());
         for seed in 1..=5 {
             let config = PpoConfig {
                 seed,
+                precision,
                 ..base.clone()
             };
             let start = Instant::now();
@@ -242,14 +246,14 @@ pub fn ppo_end_to_end() -> Result<Vec<String>> {
             let steps = run.logs.last().map_or(0, |l| l.env_steps);
             let rate = steps as f64 / wall;
             lines.push(format!(
-                "| {task} | {seed} | {wall:.1} | {rate:.3e} | {final_return:.1} |"
+                "| {task} | {precision} | {seed} | {wall:.2} | {rate:.3e} | {final_return:.1} |"
             ));
             walls.push(wall);
             rates.push(rate);
             returns.push(final_return);
         }
         lines.push(format!(
-            "| {task} | median | {:.1} | {:.3e} | {:.1} |",
+            "| {task} | {precision} | median | {:.2} | {:.3e} | {:.1} |",
             median(&walls),
             median(&rates),
             median(&returns)

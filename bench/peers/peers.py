@@ -112,7 +112,7 @@ def run_cleanrl(a, seed, threads, work):
 def run_rlbook_ppo(a, env, steps, seed, work, evaluate):
     d = work / f"rlbook-{env}-seed{seed}"
     cmd = [a.rlbook, "train", "ppo", "--env", env, "--steps", str(steps), "--seed", str(seed),
-           "--out", str(d)]
+           "--precision", a.rlbook_precision, "--out", str(d)]
     wall, _ = timed(cmd, work / f"rlbook-{env}-seed{seed}.log")
     summary = json.loads((d / "summary.json").read_text())
     r = {"wall_s": wall, "train_s": summary["wall_s"], "return": summary["final_return"]}
@@ -209,7 +209,8 @@ def report(res):
     print(f"date (UTC): {res['date_utc']}; machine: {res['machine']}")
     print(f"load average (1, 5, 15 min) before: {res['load_before']}, "
           f"after: {res.get('load_after', '—')}; repeats done per workload: "
-          f"{'/'.join(map(str, sorted(n)))} of {res['repeats']}, medians"
+          f"{'/'.join(map(str, sorted(n)))} of {res['repeats']}, medians; rlbook's PPO networks "
+          f"in {res.get('rlbook_precision', 'f64')}"
           + (f"; whole run {res['total_s']:.0f} s" if "total_s" in res else ""))
     print()
     print(table(res))
@@ -230,6 +231,9 @@ def main():
                         "thread mostly waits at the barrier of each small operation)")
     p.add_argument("--sb3-sde", type=int, choices=(0, 1), default=1,
                    help="1: gSDE as in rl-zoo's ppo.yml; 0: a state-independent Gaussian, as rlbook")
+    p.add_argument("--rlbook-precision", choices=("f32", "f64"), default="f32",
+                   help="the precision of rlbook's PPO networks (default f32, the precision "
+                        "CleanRL and SB3 compute in; f64 is rlbook's default elsewhere)")
     a = p.parse_args()
     if a.table:
         report(json.loads(Path(a.table).read_text()))
@@ -249,6 +253,7 @@ def main():
         "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
         "machine": machine(), "load_before": load(), "budget": a.budget,
         "repeats": a.repeats, "sb3_threads": a.sb3_threads, "sb3_sde": a.sb3_sde,
+        "rlbook_precision": a.rlbook_precision,
         "runs": {k: [] for k in ("cleanrl_t1", "rlbook_cartpole", "cleanrl_t2", "sb3_pendulum",
                                  "rlbook_pendulum", "gymnasium_envs", "rlbook_envs")},
     }
