@@ -94,19 +94,34 @@ impl Adam {
         let bc2_sqrt = (1.0 - self.beta2.powi(self.t as i32)).sqrt();
         let step_size = self.lr / bc1;
         let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
-        for (((p, g), m), v) in params
-            .as_mut_slice()
-            .iter_mut()
-            .zip(grad.as_slice())
-            .zip(self.m.as_mut_slice())
-            .zip(self.v.as_mut_slice())
-        {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
+        let update = |p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64]| {
+            for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
+            }
+        };
+        let (p, g) = (params.as_mut_slice(), grad.as_slice());
+        let (m, v) = (self.m.as_mut_slice(), self.v.as_mut_slice());
+        if p.len() < PARALLEL_PARAMS || rayon::current_num_threads() < 2 {
+            return update(p, g, m, v);
         }
+        // Each parameter's update reads only its own entries, so the two halves on two threads
+        // give bitwise the same result as one loop.
+        let half = p.len() / 2;
+        let (p0, p1) = p.split_at_mut(half);
+        let (m0, m1) = m.split_at_mut(half);
+        let (v0, v1) = v.split_at_mut(half);
+        rayon::join(
+            || update(p0, &g[..half], m0, v0),
+            || update(p1, &g[half..], m1, v1),
+        );
     }
 }
+
+/// The parameter count from which [`Adam::step`] updates its two halves on two threads (PPO's
+/// actor and critic together have about 9000; the book's small policies stay on one).
+pub const PARALLEL_PARAMS: usize = 4096;
 
 /// Rescales `grad` in place so that `‖grad‖₂ ≤ max_norm`; returns the norm before clipping.
 pub fn clip_grad_norm(grad: &mut DVector<f64>, max_norm: f64) -> f64 {
