@@ -6,6 +6,7 @@
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressStyle};
 use rlbook::checkpoint;
@@ -18,6 +19,9 @@ use crate::commands::checkpoint_path;
 use crate::train::Common;
 use crate::{CliResult, Failure};
 
+/// How long a run goes between saves when `--checkpoint-every` is not given.
+const SAVE_INTERVAL: Duration = Duration::from_secs(10);
+
 /// The checkpoint flags of the algorithms whose runs can be paused and continued bitwise.
 #[derive(clap::Args)]
 pub struct CheckpointArgs {
@@ -25,9 +29,10 @@ pub struct CheckpointArgs {
     /// only the budget, --out, --checkpoint-every and --stop-at may be given with it.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
-    /// Save checkpoint.json and the metrics every this many updates.
-    #[arg(long, value_name = "K", default_value_t = 10)]
-    pub checkpoint_every: usize,
+    /// Save checkpoint.json and the metrics every this many updates [default: after the first
+    /// update that ends 10 s of running since the last save, and at the end].
+    #[arg(long, value_name = "K")]
+    pub checkpoint_every: Option<usize>,
     /// Pause the run after the first update that brings the env steps (real steps for dyna) to
     /// at least STEPS: save the checkpoint and exit; --resume then continues it.
     #[arg(long, value_name = "STEPS")]
@@ -107,13 +112,16 @@ pub fn continue_run<A: Resumable>(
 
 /// Runs `agent` to the end of its budget (or to `--stop-at`), saving into `out`.
 pub fn drive<A: Resumable>(mut agent: A, out: &Path, ck: &CheckpointArgs) -> CliResult {
-    check_at_least("checkpoint_every", ck.checkpoint_every, 1)?;
+    if let Some(every) = ck.checkpoint_every {
+        check_at_least("checkpoint_every", every, 1)?;
+    }
     if let Some(stop) = ck.stop_at {
         check_at_least("stop_at", stop, 1)?;
     }
     let (position, length) = agent.progress();
     let bar = progress_bar(length);
     bar.set_position(position);
+    let mut last_save = Instant::now();
     while !agent.is_done() {
         let message = match agent.update() {
             Ok(message) => message,
@@ -148,8 +156,16 @@ pub fn drive<A: Resumable>(mut agent: A, out: &Path, ck: &CheckpointArgs) -> Cli
                 return Ok(());
             }
         }
-        if agent.updates().is_multiple_of(ck.checkpoint_every) {
+        // Saving rewrites the whole state and log, so a fixed count of updates would cost a fast
+        // run (PPO on CartPole: 3 ms per update) a sixth of its time; by default it waits for
+        // SAVE_INTERVAL of running instead.
+        let due = match ck.checkpoint_every {
+            Some(every) => agent.updates().is_multiple_of(every),
+            None => last_save.elapsed() >= SAVE_INTERVAL,
+        };
+        if due {
             agent.save_run(out)?;
+            last_save = Instant::now();
         }
     }
     agent.save_run(out)?;
