@@ -13,7 +13,8 @@ use super::checkpoint::PpoState;
 use super::config::{PolicyObjective, PpoConfig};
 use super::loss::{
     clipped_loss_and_grad, minibatch_loss_and_grad, minibatch_loss_and_grad_on,
-    surrogate_loss_and_grad, value_loss_and_grad, EpochStats, PolicyLoss, SampleLosses, ValueLoss,
+    surrogate_loss_and_grad, value_loss_and_grad, EpochStats, MinibatchStats, PolicyLoss,
+    SampleLosses, ValueLoss,
 };
 use super::run::{PpoLog, PpoRun, TrainedPolicy};
 use crate::env::normalize::{RewardScale, RunningNorm};
@@ -82,6 +83,24 @@ impl Compute {
             Compute::F32 { critic, .. } => {
                 let v = critic.forward(&obs.map(|v| v as f32));
                 v.iter().map(|&v| f64::from(v)).collect()
+            }
+        }
+    }
+
+    /// One minibatch's loss and gradient ([`minibatch_loss_and_grad`]) through these networks.
+    fn minibatch(
+        &self,
+        policy: &MlpPolicy,
+        value: &ValueFunction,
+        buffer: &RolloutBuffer,
+        mb: &[usize],
+        config: &PpoConfig,
+        losses: SampleLosses,
+    ) -> (DVector<f64>, MinibatchStats) {
+        match self {
+            Compute::F64 => minibatch_loss_and_grad(policy, value, buffer, mb, config, losses),
+            Compute::F32 { actor, critic } => {
+                minibatch_loss_and_grad_on(policy, (actor, critic), buffer, mb, config, losses)
             }
         }
     }
@@ -406,16 +425,10 @@ impl Ppo {
                     value: self.value_loss,
                     kl_beta,
                 };
-                let buffer = &self.buffer;
-                let (mut grad, mb_stats) = match &self.compute {
-                    Compute::F64 => {
-                        minibatch_loss_and_grad(&s.policy, &s.value, buffer, mb, config, losses)
-                    }
-                    Compute::F32 { actor, critic } => {
-                        let nets = (actor, critic);
-                        minibatch_loss_and_grad_on(&s.policy, nets, buffer, mb, config, losses)
-                    }
-                };
+                let (policy, value, buffer) = (&s.policy, &s.value, &self.buffer);
+                let (mut grad, mb_stats) = self
+                    .compute
+                    .minibatch(policy, value, buffer, mb, config, losses);
                 stats.add(&mb_stats);
                 if let Some(max) = config.max_grad_norm {
                     clip_grad_norm(&mut grad, max);
