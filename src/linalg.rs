@@ -1,5 +1,5 @@
-//! Linear algebra the algorithms share: the matrix-free conjugate-gradient solver and the one
-//! matrix-product routine the networks use.
+//! Linear algebra the algorithms share: the matrix-free conjugate-gradient solver, the one
+//! matrix-product routine the networks use, and a vectorized finiteness test.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -121,4 +121,19 @@ pub fn matmul<T: Real>(
     let mut c = DMatrix::zeros(m, n);
     gemm(T::one(), a, transpose_a, b, transpose_b, T::zero(), &mut c);
     c
+}
+
+/// Whether every entry of `xs` is finite. `x · 0` is `±0` for a finite `x` and NaN for an
+/// infinite or NaN one, so eight running sums of `x · 0` stay zero exactly when every entry is
+/// finite: a loop with no early exit, which vectorizes, where `iter().all(is_finite)` tests one
+/// entry at a time (a tenth of a PPO minibatch step on its 9000 parameters).
+pub fn all_finite(xs: &[f64]) -> bool {
+    let (chunks, rest) = xs.as_chunks::<8>();
+    let mut lanes = [0.0f64; 8];
+    for chunk in chunks {
+        for (lane, x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * 0.0;
+        }
+    }
+    lanes.iter().all(|l| *l == 0.0) && rest.iter().all(|x| x.is_finite())
 }

@@ -492,7 +492,7 @@ impl MlpPolicy {
                 }
             }
         }
-        let (net_grad, _) = net.backward(&cache, &upstream);
+        let net_grad = net.param_grad(&cache, &upstream);
         let mut grad = DVector::zeros(net_grad.len() + log_std_grad.len());
         let (net_part, log_std_part) = grad.as_mut_slice().split_at_mut(net_grad.len());
         net_part

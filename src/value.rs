@@ -68,7 +68,7 @@ impl ValueFunction {
                 first_mse = residual.norm_squared() / n;
             }
             let residual = residual / n;
-            let (grad, _) = self.net.backward(&cache, &residual);
+            let grad = self.net.param_grad(&cache, &residual);
             self.optimizer.step(&mut phi, &grad);
             self.net.set_params(&phi)?;
         }

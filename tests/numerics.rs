@@ -69,6 +69,8 @@ fn mlp_vjp_matches_finite_differences() {
         // Scalar objective ℓ(θ, X) = ⟨Ȳ, f_θ(X)⟩, whose gradients are exactly the VJP.
         let cache = net.forward_cached(&x);
         let (g_theta, g_x) = net.backward(&cache, &ybar);
+        // The parameter gradient alone is the same computation, stopped before `∂ℓ/∂X`.
+        assert_eq!(net.param_grad(&cache, &ybar), g_theta);
         let theta = net.params();
         let loss_theta = |t: &[f64]| {
             let mut n = net.clone();
@@ -412,8 +414,9 @@ fn single_precision_tanh_is_within_a_few_roundings() {
         }
         assert_eq!(tanh_f32(-x), -tanh_f32(x), "odd symmetry at {x}");
     }
-    assert!(worst_abs <= 2.5e-7, "worst absolute error {worst_abs:e}");
-    assert!(worst_rel <= 5e-7, "worst relative error {worst_rel:e}");
+    // Measured here: 8.8e-8 absolute, 1.8e-7 relative; the bounds leave a factor of 1.7.
+    assert!(worst_abs <= 1.5e-7, "worst absolute error {worst_abs:e}");
+    assert!(worst_rel <= 3e-7, "worst relative error {worst_rel:e}");
     assert_eq!(tanh_f32(20.0), 1.0);
     assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
     assert!(tanh_f32(f32::NAN).is_nan());
@@ -493,5 +496,26 @@ fn gemm_matches_nalgebra_for_all_transposes() {
         gemm(2.0, &a, false, &b, false, 3.0, &mut c);
         let want = &expect * 2.0 + DMatrix::from_element(m, n, 3.0);
         assert!((&c - &want).norm() <= 1e-12 * want.norm());
+    }
+}
+
+/// `linalg::all_finite` agrees with testing every entry, wherever the one bad entry sits (in
+/// the eight-entry chunks or in the rest) and whatever it is (±∞, NaN); −0 and huge finite
+/// entries count as finite.
+#[test]
+fn all_finite_finds_any_bad_entry() {
+    use rlbook::linalg::all_finite;
+    assert!(all_finite(&[]));
+    for n in [1usize, 7, 8, 9, 64, 67] {
+        let xs: Vec<f64> = (0..n).map(|i| (i as f64 - 3.0) * 1e300).collect();
+        assert!(all_finite(&xs), "n = {n}");
+        assert!(all_finite(&vec![-0.0; n]), "n = {n}, −0");
+        for i in 0..n {
+            for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+                let mut ys = xs.clone();
+                ys[i] = bad;
+                assert!(!all_finite(&ys), "n = {n}, {bad} at {i}");
+            }
+        }
     }
 }

@@ -339,6 +339,23 @@ impl<T: Real> Mlp<T> {
     /// Per layer, with `Z = W X + b`, `A = f(Z)`: `Z̄ = Ā ⊙ f'(Z)`, `W̄ = Z̄ Xᵀ`,
     /// `b̄ = Z̄ 1`, `X̄ = Wᵀ Z̄`.
     pub fn backward(&self, cache: &MlpCache<T>, dy: &DMatrix<T>) -> (DVector<T>, DMatrix<T>) {
+        let (grad, dx) = self.backward_to(cache, dy, true);
+        (grad, dx.expect("asked for"))
+    }
+
+    /// [`Mlp::backward`]'s `∂ℓ/∂θ` alone: the first layer's `X̄ = Wᵀ Z̄`, which a loss gradient
+    /// does not need, is not computed.
+    pub fn param_grad(&self, cache: &MlpCache<T>, dy: &DMatrix<T>) -> DVector<T> {
+        self.backward_to(cache, dy, false).0
+    }
+
+    /// The backward pass, down to the input gradient if `input` (else it stops at `∂ℓ/∂θ`).
+    fn backward_to(
+        &self,
+        cache: &MlpCache<T>,
+        dy: &DMatrix<T>,
+        input: bool,
+    ) -> (DVector<T>, Option<DMatrix<T>>) {
         let mut grad = DVector::zeros(self.n_params());
         let offsets = self.offsets();
         let mut upstream = dy.clone();
@@ -357,9 +374,12 @@ impl<T: Real> Mlp<T> {
                 grad.rows_mut(o + dw.len(), layer.b.len())
                     .copy_from(&dz.column_sum());
             }
+            if l == 0 && !input {
+                return (grad, None);
+            }
             upstream = matmul(&layer.w, true, &dz, false);
         }
-        (grad, upstream)
+        (grad, Some(upstream))
     }
 
     /// Forward mode: `(Y, Ẏ)` with `Ẏ = (∂Y/∂θ) v` for a parameter tangent `v` (flat, same layout

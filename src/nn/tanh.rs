@@ -7,9 +7,15 @@
 //! `x − x³/3 + 2x⁵/15 − 17x⁷/315` keeps full relative accuracy. Measured against libm over
 //! `[−25, 25]`: absolute error ≤ 2.3·10⁻¹⁶ (see `tests/numerics.rs`). NaN propagates.
 //!
-//! The loop has no branches or calls, so the compiler vectorizes it; it is compiled for AVX-512,
-//! AVX2 and the baseline and picked at run time. Every lane does the same IEEE operations in the
-//! same order (no fused multiply-add), so the result is bitwise the same on all three.
+//! The single-precision `tanh` (PPO's fast path) takes `tanh |x| = m / (m + 2)` with
+//! `m = e^{2|x|} − 1` instead, which needs no separate series near 0, and fuses its multiply-adds:
+//! about half the operations.
+//!
+//! The loops have no branches or calls, so the compiler vectorizes them; they are compiled for
+//! AVX-512 and AVX2 (each with FMA) and the baseline, and picked at run time. Every lane does
+//! the same IEEE operations in the same order — `f64` with no fused multiply-add, `f32` with
+//! explicit ones (`mul_add`, exactly rounded everywhere) — so the result is bitwise the same on
+//! all three.
 
 /// Above this, `1 − 2/(e^{2x} + 1)` rounds to exactly 1.
 const SATURATION: f64 = 20.0;
@@ -62,79 +68,36 @@ pub fn tanh(x: f64) -> f64 {
     t.copysign(x)
 }
 
-#[inline(always)]
-fn tanh_loop(xs: &mut [f64]) {
-    for x in xs {
-        *x = tanh(*x);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn tanh_avx512(xs: &mut [f64]) {
-    tanh_loop(xs)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn tanh_avx2(xs: &mut [f64]) {
-    tanh_loop(xs)
-}
-
-/// `x ← tanh(x)` for every element.
-pub fn tanh_in_place(xs: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has just been checked for the feature the function needs.
-            return unsafe { tanh_avx512(xs) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { tanh_avx2(xs) };
-        }
-    }
-    tanh_loop(xs)
-}
-
-/// Above this, `1 − 2/(e^{2x} + 1)` rounds to exactly 1 in `f32`.
+/// Above this, `tanh` rounds to exactly 1 in `f32`.
 const SATURATION_F32: f32 = 9.5;
-/// Below this, the odd Taylor series to `x⁹` is used in `f32` (its first omitted term is
-/// `< 10⁻⁸` relative at the boundary), which keeps full relative accuracy where `1 − 2/(e^{2x}+1)`
-/// would cancel.
-const SMALL_F32: f32 = 0.25;
 
-/// `e^y` for `0 ≤ y ≤ 19` in `f32`: the scheme of `exp_nonnegative` with Taylor degree 7
-/// (truncation `< 6·10⁻⁹` relative, under half an `f32` ulp).
+/// `e^y − 1` for `0 ≤ y ≤ 19` in `f32`, with full relative accuracy near 0: `y = n ln 2 + r`
+/// as in `exp_nonnegative`, `q = e^r − 1` by its Taylor polynomial `r + r²/2! + … + r⁷/7!`
+/// (truncation `< 2·10⁻⁸` relative), then `e^y − 1 = 2ⁿ q + (2ⁿ − 1)`. The multiply-adds are
+/// fused (`mul_add`: one rounding each, the same on every CPU).
 #[inline(always)]
-fn exp_nonnegative_f32(y: f32) -> f32 {
+fn exp_m1_nonnegative_f32(y: f32) -> f32 {
     const LN2_HI: f32 = 0.693_359_4; // ln 2 rounded to 12 significant bits
     const LN2_LO: f32 = -2.121_944_4e-4; // ln 2 − LN2_HI
     const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³: adding it rounds to an integer
-    let shifted = y * std::f32::consts::LOG2_E + ROUND;
+    let shifted = y.mul_add(std::f32::consts::LOG2_E, ROUND);
     let n = shifted - ROUND;
-    let r = (y - n * LN2_HI) - n * LN2_LO;
-    let mut p = 1.0 / 5_040.0;
-    for inv_factorial in [
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
-        p = p * r + inv_factorial;
+    let r = n.mul_add(-LN2_LO, n.mul_add(-LN2_HI, y));
+    let mut p: f32 = 1.0 / 5_040.0;
+    for inv_factorial in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0] {
+        p = p.mul_add(r, inv_factorial);
     }
+    let q = p * r;
     // The low bits of `shifted` hold n; 2ⁿ has biased exponent n + 127 (0 ≤ n ≤ 28 here).
     let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
     let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
-    p * two_n
+    two_n.mul_add(q, two_n - 1.0)
 }
 
-/// `tanh(x)` in `f32` by the same scheme as [`tanh`] (one value; [`tanh_in_place_f32`] for
-/// slices). Measured against `f64`'s `tanh` over `[−12, 12]`: error ≤ 2.5·10⁻⁷ absolute and
-/// 5·10⁻⁷ relative (see `tests/numerics.rs`).
+/// `tanh(x)` in `f32` (one value; [`tanh_in_place_f32`] for slices): `tanh |x| = m / (m + 2)`
+/// with `m = e^{2|x|} − 1`, which cancels nowhere, so one formula serves the whole range, with no
+/// branch for small `x`. Measured against `f64`'s `tanh` over `[−12, 12]`: error ≤ 8.8·10⁻⁸
+/// absolute and 1.8·10⁻⁷ relative (see `tests/numerics.rs`).
 #[inline(always)]
 pub fn tanh_f32(x: f32) -> f32 {
     let ax = x.abs();
@@ -143,47 +106,72 @@ pub fn tanh_f32(x: f32) -> f32 {
     } else {
         ax
     };
-    let e = exp_nonnegative_f32(2.0 * capped);
-    let large = 1.0 - 2.0 / (e + 1.0);
-    let x2 = capped * capped;
-    let small = capped
-        * (1.0
-            + x2 * (-1.0 / 3.0 + x2 * (2.0 / 15.0 + x2 * (-17.0 / 315.0 + x2 * (62.0 / 2835.0)))));
-    let t = if capped < SMALL_F32 { small } else { large };
-    t.copysign(x)
+    let m = exp_m1_nonnegative_f32(2.0 * capped);
+    (m / (m + 2.0)).copysign(x)
 }
 
+/// How many values one pass of [`tanh_in_place`]'s loop takes: four AVX2 vectors of `f32`
+/// (eight of `f64`). Each value's polynomial is a chain of dependent operations; the loop body
+/// over this many values holds several independent chains, which the CPU overlaps, where a body
+/// of one vector would wait on each chain's latency.
+const CHUNK: usize = 32;
+
+/// `x ← f(x)` for every element of `xs`, in chunks of [`CHUNK`] (then the rest one by one: the
+/// same operations on every element, so the grouping changes no result).
 #[inline(always)]
-fn tanh_loop_f32(xs: &mut [f32]) {
-    for x in xs {
-        *x = tanh_f32(*x);
+fn map_chunked<T: Copy>(xs: &mut [T], f: impl Fn(T) -> T + Copy) {
+    let (chunks, rest) = xs.as_chunks_mut::<CHUNK>();
+    for chunk in chunks {
+        for x in chunk {
+            *x = f(*x);
+        }
+    }
+    for x in rest {
+        *x = f(*x);
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn tanh_f32_avx512(xs: &mut [f32]) {
-    tanh_loop_f32(xs)
+/// Defines `$name(xs)`, `x ← $f(x)` over a slice, compiled for AVX-512, AVX2 and the baseline
+/// and picked at run time.
+macro_rules! dispatched_map {
+    ($(#[$doc:meta])* $name:ident, $t:ty, $f:path) => {
+        $(#[$doc])*
+        pub fn $name(xs: &mut [$t]) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f,fma")]
+                fn avx512(xs: &mut [$t]) {
+                    map_chunked(xs, $f)
+                }
+                #[target_feature(enable = "avx2,fma")]
+                fn avx2(xs: &mut [$t]) {
+                    map_chunked(xs, $f)
+                }
+                let fma = std::arch::is_x86_feature_detected!("fma");
+                if fma && std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has just been checked for the feature the function needs.
+                    return unsafe { avx512(xs) };
+                }
+                if fma && std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: as above.
+                    return unsafe { avx2(xs) };
+                }
+            }
+            map_chunked(xs, $f)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn tanh_f32_avx2(xs: &mut [f32]) {
-    tanh_loop_f32(xs)
-}
+dispatched_map!(
+    /// `x ← tanh(x)` for every element.
+    tanh_in_place,
+    f64,
+    tanh
+);
 
-/// `x ← tanh(x)` for every element of an `f32` slice.
-pub fn tanh_in_place_f32(xs: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has just been checked for the feature the function needs.
-            return unsafe { tanh_f32_avx512(xs) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { tanh_f32_avx2(xs) };
-        }
-    }
-    tanh_loop_f32(xs)
-}
+dispatched_map!(
+    /// `x ← tanh(x)` for every element of an `f32` slice.
+    tanh_in_place_f32,
+    f32,
+    tanh_f32
+);

@@ -140,7 +140,7 @@ impl MlpModel {
             let residual =
                 DMatrix::from_fn(ys.nrows(), b, |k, j| cache.output[(k, j)] - ys[(k, idx[j])]);
             total += residual.norm_squared() / b as f64;
-            let (grad, _) = self.net.backward(&cache, &(residual / b as f64));
+            let grad = self.net.param_grad(&cache, &(residual / b as f64));
             self.optimizer.step(&mut theta, &grad);
             self.net.set_params(&theta)?;
         }

@@ -20,6 +20,7 @@ use super::run::{PpoLog, PpoRun, TrainedPolicy};
 use crate::env::normalize::{RewardScale, RunningNorm};
 use crate::env::{self, Action, VecEnv, VecStep};
 use crate::error::{Error, Result};
+use crate::linalg::all_finite;
 use crate::nn::{Activation, Mlp, Precision};
 use crate::optim::{clip_grad_norm, linear_anneal, Adam};
 use crate::policy::{ActionDist, MlpPolicy};
@@ -434,7 +435,7 @@ impl Ppo {
                     clip_grad_norm(&mut grad, max);
                 }
                 s.adam.step(&mut params, &grad);
-                if params.iter().any(|p| !p.is_finite()) {
+                if !all_finite(params.as_slice()) {
                     return Err(Error::NonFinite {
                         quantity: "parameter".into(),
                         iteration,

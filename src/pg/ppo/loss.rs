@@ -268,7 +268,7 @@ pub fn minibatch_loss_and_grad_on<T: Real>(
                 value_losses.push(l);
                 T::cast_from_f64(config.vf_coef * g / m)
             });
-            (critic.backward(&cache, &upstream).0, value_losses)
+            (critic.param_grad(&cache, &upstream), value_losses)
         },
     );
     samples.value_loss = value_loss;
