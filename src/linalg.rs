@@ -63,10 +63,11 @@ where
 /// (`transpose_a`, `transpose_b`): every product of the networks goes through here, in `f64` or
 /// `f32` ([`Real`]).
 ///
-/// It hands the strided operands to `matrixmultiply`'s packed kernels directly, so a transposed
-/// operand is never copied and small products (the 4-column acting batches of a rollout) skip
-/// nalgebra's generic loop. The kernels are single-threaded, so the result is the same bits on
-/// every run.
+/// It hands the strided operands to the type's kernel ([`Real::gemm_raw`]: `matrixmultiply`'s
+/// `dgemm`, or for `f32` a kernel without packing for small products), so small products (the
+/// 4-column acting batches of a rollout) skip nalgebra's generic loop. The kernels are
+/// single-threaded and each output column depends on its own input column alone, so the result
+/// is the same bits on every run and however a batch is split.
 pub fn gemm<T: Real>(
     alpha: T,
     a: &DMatrix<T>,

@@ -519,3 +519,69 @@ fn all_finite_finds_any_bad_entry() {
         }
     }
 }
+
+/// The `f32` product (the networks' single-precision passes) against the exact product of the
+/// same `f32` inputs, for shapes that cover every edge of its 16 × 4 tiles, products large
+/// enough to go to `sgemm`, every transpose, `β = 0` (whatever `C` held, even NaN, is not read)
+/// and `β ≠ 0`: each entry within the standard bound `(k + 2) u Σ_p |A_ip B_pj|` of a
+/// `k`-term `f32` sum, `u = 2⁻²⁴`. And a column of the product is bitwise the same whatever
+/// columns come with it (what the networks' column split and the acting batches rely on).
+#[test]
+fn f32_gemm_is_within_the_rounding_bound_on_every_shape() {
+    let mut r = rng(12);
+    let mut f32_matrix =
+        |rows: usize, cols: usize| random_matrix(rows, cols, &mut r).map(|v| v as f32);
+    let u = 2f64.powi(-24);
+    for &(m, k, n) in &[
+        (1, 1, 1),
+        (2, 64, 128),
+        (7, 3, 5),
+        (8, 8, 4),
+        (9, 17, 6),
+        (15, 64, 3),
+        (16, 4, 128),
+        (17, 2, 9),
+        (33, 65, 7),
+        (64, 64, 128),
+        (64, 128, 4),
+        (256, 256, 2),
+        (257, 5, 3),
+        (5, 300, 2),
+        (3, 0, 4),
+    ] {
+        let (a, b) = (f32_matrix(m, k), f32_matrix(k, n));
+        let (a64, b64) = (a.map(f64::from), b.map(f64::from));
+        let (exact, bound) = (&a64 * &b64, a64.abs() * b64.abs());
+        let (at, bt) = (a.transpose(), b.transpose());
+        for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+            let (op_a, op_b) = (if ta { &at } else { &a }, if tb { &bt } else { &b });
+            let mut c = DMatrix::from_element(m, n, f32::NAN);
+            gemm(1.0, op_a, ta, op_b, tb, 0.0, &mut c);
+            let mut c2 = DMatrix::from_element(m, n, 0.5f32);
+            gemm(2.0, op_a, ta, op_b, tb, 3.0, &mut c2);
+            for j in 0..n {
+                for i in 0..m {
+                    let tol = (k as f64 + 2.0) * u * bound[(i, j)];
+                    let got = f64::from(c[(i, j)]);
+                    assert!(
+                        (got - exact[(i, j)]).abs() <= tol,
+                        "({m}, {k}, {n}) transposes {ta} {tb} at ({i}, {j}): {got} vs {}",
+                        exact[(i, j)]
+                    );
+                    let want = 2.0 * exact[(i, j)] + 1.5;
+                    let got = f64::from(c2[(i, j)]);
+                    assert!((got - want).abs() <= 2.0 * tol + 4.0 * u * want.abs());
+                }
+            }
+            for j in [0, n / 2, n - 1] {
+                let one = matmul(op_a, ta, &b.columns(j, 1).into_owned(), false);
+                let whole = matmul(op_a, ta, &b, false);
+                assert_eq!(
+                    one.column(0),
+                    whole.column(j),
+                    "column {j} alone, ({m}, {k}, {n})"
+                );
+            }
+        }
+    }
+}

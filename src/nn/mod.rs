@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::linalg::{gemm, matmul};
 
 mod real;
+mod small_gemm;
 mod tanh;
 pub use real::{Precision, Real};
 pub use tanh::{tanh, tanh_f32, tanh_in_place, tanh_in_place_f32};

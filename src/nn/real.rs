@@ -19,7 +19,8 @@ pub trait Real:
     fn cast_to_f64(self) -> f64;
 
     /// `C ← α A B + β C` on strided column- or row-major storage: `matrixmultiply`'s packed
-    /// kernel for the type (`dgemm` or `sgemm`).
+    /// `dgemm` for `f64`; for `f32`, a kernel without packing for the networks' small products
+    /// (`m, k ≤ 256`, AVX2 and FMA), `sgemm` otherwise.
     ///
     /// # Safety
     ///
@@ -99,8 +100,11 @@ impl Real for f32 {
         beta: f32,
         c: (*mut f32, isize, isize),
     ) {
-        // SAFETY: the caller's contract is sgemm's.
+        // SAFETY: the caller's contract is the kernel's and sgemm's.
         unsafe {
+            if super::small_gemm::try_gemm(m, k, n, alpha, a, b, beta, c) {
+                return;
+            }
             matrixmultiply::sgemm(
                 m, k, n, alpha, a.0, a.1, a.2, b.0, b.1, b.2, beta, c.0, c.1, c.2,
             )
