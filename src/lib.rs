@@ -43,6 +43,7 @@ pub mod presets;
 pub mod render;
 pub mod rollout;
 pub mod runlog;
+mod simd;
 pub mod stats;
 pub mod value;
 

@@ -7,6 +7,7 @@
 use nalgebra::DVector;
 
 use crate::error::{check_in_range, check_positive, Result};
+use crate::simd::simd_dispatch;
 
 /// Plain gradient descent: `θ ← θ − α g`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -93,14 +94,15 @@ impl Adam {
         let bc1 = 1.0 - self.beta1.powi(self.t as i32);
         let bc2_sqrt = (1.0 - self.beta2.powi(self.t as i32)).sqrt();
         let step_size = self.lr / bc1;
-        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
-        let update = |p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64]| {
-            for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
-            }
+        let c = AdamCoefficients {
+            b1: self.beta1,
+            b2: self.beta2,
+            eps: self.eps,
+            step_size,
+            bc2_sqrt,
         };
+        let update =
+            |p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64]| adam_update(p, g, m, v, c);
         let (p, g) = (params.as_mut_slice(), grad.as_slice());
         let (m, v) = (self.m.as_mut_slice(), self.v.as_mut_slice());
         if p.len() < PARALLEL_PARAMS || rayon::current_num_threads() < 2 {
@@ -117,6 +119,33 @@ impl Adam {
             || update(p1, &g[half..], m1, v1),
         );
     }
+}
+
+/// What one Adam step multiplies each parameter's moments and update by.
+#[derive(Clone, Copy)]
+struct AdamCoefficients {
+    b1: f64,
+    b2: f64,
+    eps: f64,
+    step_size: f64,
+    bc2_sqrt: f64,
+}
+
+simd_dispatch! {
+    /// Adam's update of each parameter from its gradient entry and moments, in the widest
+    /// vectors the CPU has (two square roots and divisions per four parameters with AVX2, per
+    /// two with the baseline's SSE2).
+    fn adam_update(
+        p: &mut [f64],
+        g: &[f64],
+        m: &mut [f64],
+        v: &mut [f64],
+        c: AdamCoefficients,
+    ) = for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = c.b1 * *m + (1.0 - c.b1) * g;
+        *v = c.b2 * *v + (1.0 - c.b2) * g * g;
+        *p -= c.step_size * *m / (v.sqrt() / c.bc2_sqrt + c.eps);
+    };
 }
 
 /// The parameter count from which [`Adam::step`] updates its two halves on two threads (PPO's

@@ -11,11 +11,12 @@
 //! `m = e^{2|x|} − 1` instead, which needs no separate series near 0, and fuses its multiply-adds:
 //! about half the operations.
 //!
-//! The loops have no branches or calls, so the compiler vectorizes them; they are compiled for
-//! AVX-512 and AVX2 (each with FMA) and the baseline, and picked at run time. Every lane does
-//! the same IEEE operations in the same order — `f64` with no fused multiply-add, `f32` with
-//! explicit ones (`mul_add`, exactly rounded everywhere) — so the result is bitwise the same on
-//! all three.
+//! The loops have no branches or calls, so the compiler vectorizes them, for the widest vectors
+//! the CPU has (`crate::simd`). Every lane does the same IEEE operations in the same order —
+//! `f64` with no fused multiply-add, `f32` with explicit ones (`mul_add`, exactly rounded
+//! everywhere) — so the result is bitwise the same on every CPU.
+
+use crate::simd::simd_dispatch;
 
 /// Above this, `1 − 2/(e^{2x} + 1)` rounds to exactly 1.
 const SATURATION: f64 = 20.0;
@@ -110,68 +111,16 @@ pub fn tanh_f32(x: f32) -> f32 {
     (m / (m + 2.0)).copysign(x)
 }
 
-/// How many values one pass of [`tanh_in_place`]'s loop takes: four AVX2 vectors of `f32`
-/// (eight of `f64`). Each value's polynomial is a chain of dependent operations; the loop body
-/// over this many values holds several independent chains, which the CPU overlaps, where a body
-/// of one vector would wait on each chain's latency.
-const CHUNK: usize = 32;
-
-/// `x ← f(x)` for every element of `xs`, in chunks of [`CHUNK`] (then the rest one by one: the
-/// same operations on every element, so the grouping changes no result).
-#[inline(always)]
-fn map_chunked<T: Copy>(xs: &mut [T], f: impl Fn(T) -> T + Copy) {
-    let (chunks, rest) = xs.as_chunks_mut::<CHUNK>();
-    for chunk in chunks {
-        for x in chunk {
-            *x = f(*x);
-        }
-    }
-    for x in rest {
-        *x = f(*x);
-    }
-}
-
-/// Defines `$name(xs)`, `x ← $f(x)` over a slice, compiled for AVX-512, AVX2 and the baseline
-/// and picked at run time.
-macro_rules! dispatched_map {
-    ($(#[$doc:meta])* $name:ident, $t:ty, $f:path) => {
-        $(#[$doc])*
-        pub fn $name(xs: &mut [$t]) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f,fma")]
-                fn avx512(xs: &mut [$t]) {
-                    map_chunked(xs, $f)
-                }
-                #[target_feature(enable = "avx2,fma")]
-                fn avx2(xs: &mut [$t]) {
-                    map_chunked(xs, $f)
-                }
-                let fma = std::arch::is_x86_feature_detected!("fma");
-                if fma && std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has just been checked for the feature the function needs.
-                    return unsafe { avx512(xs) };
-                }
-                if fma && std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: as above.
-                    return unsafe { avx2(xs) };
-                }
-            }
-            map_chunked(xs, $f)
-        }
+simd_dispatch! {
+    /// `x ← tanh(x)` for every element.
+    pub fn tanh_in_place(xs: &mut [f64]) = for x in xs.iter_mut() {
+        *x = tanh(*x);
     };
 }
 
-dispatched_map!(
-    /// `x ← tanh(x)` for every element.
-    tanh_in_place,
-    f64,
-    tanh
-);
-
-dispatched_map!(
+simd_dispatch! {
     /// `x ← tanh(x)` for every element of an `f32` slice.
-    tanh_in_place_f32,
-    f32,
-    tanh_f32
-);
+    pub fn tanh_in_place_f32(xs: &mut [f32]) = for x in xs.iter_mut() {
+        *x = tanh_f32(*x);
+    };
+}
