@@ -16,7 +16,7 @@ use rand::Rng;
 use crate::dist::{Categorical, DiagGaussian};
 use crate::env::{Action, Space};
 use crate::error::{Error, Result};
-use crate::nn::{Activation, Mlp, Real};
+use crate::nn::{check_param_count, Activation, Mlp, Real};
 
 /// The distribution a policy outputs for one observation.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,13 +307,7 @@ impl MlpPolicy {
     /// `log σ`; nothing for a categorical head): what a copy of the network in another precision
     /// leaves to the policy.
     pub fn set_head_params_from_slice(&mut self, head: &[f64]) -> Result<()> {
-        if head.len() != self.n_log_std() {
-            return Err(Error::invalid(
-                "head params.len()",
-                head.len(),
-                format!("must equal the head's parameter count {}", self.n_log_std()),
-            ));
-        }
+        check_param_count(head.len(), self.n_log_std(), "head")?;
         if let PolicyHead::Gaussian { log_std } = &mut self.head {
             log_std.as_mut_slice().copy_from_slice(head);
         }
@@ -323,16 +317,7 @@ impl MlpPolicy {
     /// [`MlpPolicy::set_params`] from a slice (a part of a longer parameter vector, as an
     /// optimizer over the actor and the critic together holds it), without a copy.
     pub fn set_params_from_slice(&mut self, theta: &[f64]) -> Result<()> {
-        if theta.len() != self.n_params() {
-            return Err(Error::invalid(
-                "params.len()",
-                theta.len(),
-                format!(
-                    "must equal the policy's parameter count {}",
-                    self.n_params()
-                ),
-            ));
-        }
+        check_param_count(theta.len(), self.n_params(), "policy")?;
         let n_net = self.net.n_params();
         self.net.set_params_from_f64(&theta[..n_net])?;
         if let PolicyHead::Gaussian { log_std } = &mut self.head {

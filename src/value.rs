@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::error::{Error, Result};
-use crate::nn::{Activation, Mlp};
+use crate::nn::{Activation, Mlp, Real};
 use crate::optim::{Optimizer, OptimizerKind};
 
 /// `V_φ(s)`: a network with one output, and the optimizer that fits it.
@@ -41,7 +41,19 @@ impl ValueFunction {
 
     /// `V(s_i)` for every column of `obs`.
     pub fn predict(&self, obs: &DMatrix<f64>) -> Vec<f64> {
-        self.net.forward(obs).row(0).iter().copied().collect()
+        Self::predict_on(&self.net, obs)
+    }
+
+    /// [`ValueFunction::predict`] through `net` in place of the value function's own network
+    /// (the same network in another precision, [`Mlp::cast`]), the observations rounded to its
+    /// precision and the values read back in `f64`.
+    pub fn predict_on<T: Real>(net: &Mlp<T>, obs: &DMatrix<f64>) -> Vec<f64> {
+        let x = obs.map(T::cast_from_f64);
+        net.forward(&x)
+            .row(0)
+            .iter()
+            .map(|v| v.cast_to_f64())
+            .collect()
     }
 
     // ANCHOR: fit

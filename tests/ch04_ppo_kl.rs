@@ -8,48 +8,25 @@
 //! - the objective is a named choice whose default is the clipped one, configurations saved
 //!   before it existed read back as clipped, and a bad target or β₀ is refused naming the field.
 
-use nalgebra::{DMatrix, DVector};
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
-use rlbook::env::Action;
-use rlbook::nn::Activation;
-use rlbook::optim::OptimizerKind;
+use common::minibatch::Setting;
 use rlbook::pg::ppo::{
     minibatch_loss_and_grad, surrogate_loss_and_grad, value_loss_and_grad, PolicyObjective, Ppo,
-    PpoConfig, RolloutBuffer, SampleLosses,
+    PpoConfig, SampleLosses,
 };
 use rlbook::policy::MlpPolicy;
-use rlbook::value::ValueFunction;
 
-/// A buffer of `n` samples drawn from `old` at random observations, with random advantages,
-/// returns and values, and a policy `new` moved away from `old` by a random perturbation.
-fn moved_policy(gaussian: bool, n: usize, seed: u64) -> (MlpPolicy, ValueFunction, RolloutBuffer) {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let obs_dim = 3;
-    let old = if gaussian {
-        MlpPolicy::gaussian(obs_dim, 2, &[8], Activation::Tanh, -0.5, &mut rng).unwrap()
-    } else {
-        MlpPolicy::categorical(obs_dim, 4, &[8], Activation::Tanh, &mut rng).unwrap()
-    };
-    let value = ValueFunction::new(obs_dim, &[8], OptimizerKind::Adam, 1e-3, &mut rng).unwrap();
-    let mut buf = RolloutBuffer::new(obs_dim, 1, n);
-    buf.obs = DMatrix::from_fn(obs_dim, n, |_, _| rng.random_range(-1.0..1.0));
-    for k in 0..n {
-        let d = old.dist(buf.obs.column(k).as_slice());
-        let a: Action = d.sample(&mut rng);
-        buf.log_probs[k] = d.log_prob(&a);
-        buf.actions[k] = a;
-        buf.old_dists[k] = d;
-        buf.advantages[k] = rng.random_range(-2.0..2.0);
-        buf.returns[k] = rng.random_range(-1.0..1.0);
-        buf.values[k] = rng.random_range(-1.0..1.0);
-    }
-    let mut new = old.clone();
-    let theta = old.params();
-    let moved = DVector::from_fn(theta.len(), |i, _| theta[i] + rng.random_range(-0.3..0.3));
-    new.set_params(&moved).unwrap();
-    (new, value, buf)
-}
+mod common;
+
+/// Small networks (3 inputs, 8 hidden units, 4 actions or 2 action dimensions), the policy moved
+/// by up to ±0.3 per parameter.
+const SMALL: Setting = Setting {
+    obs_dim: 3,
+    hidden: &[8],
+    categories: 4,
+    act_dim: 2,
+    obs_range: 1.0,
+    move_by: 0.3,
+};
 
 /// The adaptive-KL objective's per-sample losses with penalty weight `kl_beta`.
 fn losses(kl_beta: Option<f64>) -> SampleLosses {
@@ -61,7 +38,7 @@ fn losses(kl_beta: Option<f64>) -> SampleLosses {
 }
 
 fn check_penalty_gradient(gaussian: bool) {
-    let (policy, value, buf) = moved_policy(gaussian, 24, 5);
+    let (policy, value, buf) = SMALL.draw(gaussian, 24, 5);
     let config = PpoConfig {
         norm_adv: false,
         ent_coef: 0.0,

@@ -5,50 +5,25 @@
 //! bitwise is in `tests/resume_ppo.rs`, that it does not depend on the thread count in
 //! `tests/checkpoint.rs`.)
 
-use nalgebra::{DMatrix, DVector};
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
-use rlbook::env::Action;
-use rlbook::nn::{Activation, Mlp, Precision};
-use rlbook::optim::OptimizerKind;
+use common::minibatch::Setting;
+use rlbook::nn::{Mlp, Precision};
 use rlbook::pg::ppo::{
     clipped_loss_and_grad, minibatch_loss_and_grad, minibatch_loss_and_grad_on,
-    value_loss_and_grad, PpoConfig, RolloutBuffer, SampleLosses,
+    value_loss_and_grad, PpoConfig, SampleLosses,
 };
-use rlbook::policy::MlpPolicy;
-use rlbook::value::ValueFunction;
 
-/// CartPole-sized networks (4 inputs, 64-64 tanh) and a buffer of `n` samples drawn from the
-/// policy, with random advantages, returns and old values; the policy then moved by ±0.05 per
-/// parameter so that ratios differ from 1.
-fn setting(gaussian: bool, n: usize, seed: u64) -> (MlpPolicy, ValueFunction, RolloutBuffer) {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let obs_dim = 4;
-    let policy = if gaussian {
-        MlpPolicy::gaussian(obs_dim, 1, &[64, 64], Activation::Tanh, -0.5, &mut rng).unwrap()
-    } else {
-        MlpPolicy::categorical(obs_dim, 2, &[64, 64], Activation::Tanh, &mut rng).unwrap()
-    };
-    let value =
-        ValueFunction::new(obs_dim, &[64, 64], OptimizerKind::Adam, 1e-3, &mut rng).unwrap();
-    let mut buf = RolloutBuffer::new(obs_dim, 1, n);
-    buf.obs = DMatrix::from_fn(obs_dim, n, |_, _| rng.random_range(-2.0..2.0));
-    for k in 0..n {
-        let d = policy.dist(buf.obs.column(k).as_slice());
-        let a: Action = d.sample(&mut rng);
-        buf.log_probs[k] = d.log_prob(&a);
-        buf.actions[k] = a;
-        buf.old_dists[k] = d;
-        buf.advantages[k] = rng.random_range(-2.0..2.0);
-        buf.returns[k] = rng.random_range(-1.0..1.0);
-        buf.values[k] = rng.random_range(-1.0..1.0);
-    }
-    let mut moved = policy.clone();
-    let theta = policy.params();
-    let step = DVector::from_fn(theta.len(), |i, _| theta[i] + rng.random_range(-0.05..0.05));
-    moved.set_params(&step).unwrap();
-    (moved, value, buf)
-}
+mod common;
+
+/// CartPole-sized networks (4 inputs, 64-64 tanh, 2 actions or 1 action dimension), the policy
+/// moved by up to ±0.05 per parameter.
+const CARTPOLE_SIZED: Setting = Setting {
+    obs_dim: 4,
+    hidden: &[64, 64],
+    categories: 2,
+    act_dim: 1,
+    obs_range: 2.0,
+    move_by: 0.05,
+};
 
 /// The largest entry of `a − b` against the largest entry of `a`.
 fn relative_gap(a: &[f64], b: &[f64]) -> f64 {
@@ -61,7 +36,7 @@ fn relative_gap(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn check(gaussian: bool, kl_beta: Option<f64>) {
-    let (policy, value, buf) = setting(gaussian, 128, 3);
+    let (policy, value, buf) = CARTPOLE_SIZED.draw(gaussian, 128, 3);
     let config = PpoConfig::default();
     let mb: Vec<usize> = (0..128).collect();
     let losses = SampleLosses {
@@ -74,7 +49,7 @@ fn check(gaussian: bool, kl_beta: Option<f64>) {
     let (g32, s32) =
         minibatch_loss_and_grad_on(&policy, (&actor, &critic), &buf, &mb, &config, losses);
     // Parameters and inputs rounded to f32 (relative 6e-8 each) and 64- to 128-term sums in
-    // f32: the gradient agrees to a few f32 roundings of its largest entry (1.7e-7 to 3.8e-7
+    // f32: the gradient agrees to a few f32 roundings of its largest entry (1.9e-7 to 2.9e-7
     // in these four cases); the bound leaves a factor of 25 for other machines' kernels.
     let gap = relative_gap(g64.as_slice(), g32.as_slice());
     assert!(gap < 1e-5, "gradient: relative gap {gap:e}");

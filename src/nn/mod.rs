@@ -135,19 +135,15 @@ pub fn orthogonal<R: Rng + ?Sized>(
     q * gain
 }
 
-/// Checks that a flat parameter vector has the `expected` length of the `owner` it is written
-/// into (`"network"`, `"policy"`), naming both in the error.
-pub(crate) fn check_param_count<T: Real>(
-    p: &DVector<T>,
-    expected: usize,
-    owner: &str,
-) -> Result<()> {
-    if p.len() == expected {
+/// Checks that a flat parameter vector of length `given` has the `expected` length of the
+/// `owner` it is written into (`"network"`, `"policy"`, `"head"`), naming both in the error.
+pub(crate) fn check_param_count(given: usize, expected: usize, owner: &str) -> Result<()> {
+    if given == expected {
         Ok(())
     } else {
         Err(Error::invalid(
             "params.len()",
-            p.len(),
+            given,
             format!("must equal the {owner}'s parameter count {expected}"),
         ))
     }
@@ -235,16 +231,7 @@ impl<T: Real> Mlp<T> {
     /// rounded to `T`: how a network computing in `f32` follows parameters an optimizer keeps in
     /// `f64`.
     pub fn set_params_from_f64(&mut self, p: &[f64]) -> Result<()> {
-        if p.len() != self.n_params() {
-            return Err(Error::invalid(
-                "params.len()",
-                p.len(),
-                format!(
-                    "must equal the network's parameter count {}",
-                    self.n_params()
-                ),
-            ));
-        }
+        check_param_count(p.len(), self.n_params(), "network")?;
         let mut o = 0;
         for l in &mut self.layers {
             for part in [l.w.as_mut_slice(), l.b.as_mut_slice()] {
@@ -443,7 +430,7 @@ impl<T: Real> Mlp<T> {
 
     /// Overwrites all parameters from a flat vector laid out as [`Mlp::params`].
     pub fn set_params(&mut self, p: &DVector<T>) -> Result<()> {
-        check_param_count(p, self.n_params(), "network")?;
+        check_param_count(p.len(), self.n_params(), "network")?;
         let mut o = 0;
         for l in &mut self.layers {
             let nw = l.w.len();

@@ -2,6 +2,8 @@
 //! a run writes (metrics, checkpoint). Each test file uses some of them.
 #![allow(dead_code)]
 
+pub mod minibatch;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

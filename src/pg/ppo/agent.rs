@@ -81,10 +81,7 @@ impl Compute {
     fn values(&self, value: &ValueFunction, obs: &DMatrix<f64>) -> Vec<f64> {
         match self {
             Compute::F64 => value.predict(obs),
-            Compute::F32 { critic, .. } => {
-                let v = critic.forward(&obs.map(|v| v as f32));
-                v.iter().map(|&v| f64::from(v)).collect()
-            }
+            Compute::F32 { critic, .. } => ValueFunction::predict_on(critic, obs),
         }
     }
 
