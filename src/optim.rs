@@ -90,6 +90,39 @@ impl Adam {
     /// `θ ← θ − (α / (1−β₁ᵗ)) · m / (√v / √(1−β₂ᵗ) + ε)` — the same update as above, in an order
     /// whose loop over the parameters has no branches, so it vectorizes.
     pub fn step(&mut self, params: &mut DVector<f64>, grad: &DVector<f64>) {
+        let half = params.len() / 2;
+        self.step_split(params.as_mut_slice(), grad.as_slice(), half, |_| (), |_| ());
+    }
+
+    /// [`Adam::step`] on `params[..split]` and `params[split..]`, each followed by `after_first`
+    /// or `after_second` on its updated part — on two threads from [`PARALLEL_PARAMS`]
+    /// parameters on, one after the other below. Each parameter's update reads only its own
+    /// entries, so any split gives bitwise the same parameters as one loop; split where the
+    /// parameters' owners meet (PPO's actor and critic), each part's owner takes its new values
+    /// on the thread that computed them.
+    ///
+    /// # Panics
+    ///
+    /// If `split > params.len()` or `grad` and `params` differ in length.
+    pub fn step_split<A, B, RA, RB>(
+        &mut self,
+        params: &mut [f64],
+        grad: &[f64],
+        split: usize,
+        after_first: A,
+        after_second: B,
+    ) -> (RA, RB)
+    where
+        A: FnOnce(&[f64]) -> RA + Send,
+        B: FnOnce(&[f64]) -> RB + Send,
+        RA: Send,
+        RB: Send,
+    {
+        assert_eq!(
+            params.len(),
+            grad.len(),
+            "Adam: parameter and gradient lengths"
+        );
         self.t += 1;
         let bc1 = 1.0 - self.beta1.powi(self.t as i32);
         let bc2_sqrt = (1.0 - self.beta2.powi(self.t as i32)).sqrt();
@@ -101,23 +134,24 @@ impl Adam {
             step_size,
             bc2_sqrt,
         };
-        let update =
-            |p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64]| adam_update(p, g, m, v, c);
-        let (p, g) = (params.as_mut_slice(), grad.as_slice());
-        let (m, v) = (self.m.as_mut_slice(), self.v.as_mut_slice());
-        if p.len() < PARALLEL_PARAMS || rayon::current_num_threads() < 2 {
-            return update(p, g, m, v);
+        let parallel = params.len() >= PARALLEL_PARAMS && rayon::current_num_threads() >= 2;
+        let (p0, p1) = params.split_at_mut(split);
+        let (g0, g1) = grad.split_at(split);
+        let (m0, m1) = self.m.as_mut_slice().split_at_mut(split);
+        let (v0, v1) = self.v.as_mut_slice().split_at_mut(split);
+        let first = || {
+            adam_update(p0, g0, m0, v0, c);
+            after_first(p0)
+        };
+        let second = || {
+            adam_update(p1, g1, m1, v1, c);
+            after_second(p1)
+        };
+        if parallel {
+            rayon::join(first, second)
+        } else {
+            (first(), second())
         }
-        // Each parameter's update reads only its own entries, so the two halves on two threads
-        // give bitwise the same result as one loop.
-        let half = p.len() / 2;
-        let (p0, p1) = p.split_at_mut(half);
-        let (m0, m1) = m.split_at_mut(half);
-        let (v0, v1) = v.split_at_mut(half);
-        rayon::join(
-            || update(p0, &g[..half], m0, v0),
-            || update(p1, &g[half..], m1, v1),
-        );
     }
 }
 

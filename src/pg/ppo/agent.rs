@@ -103,26 +103,55 @@ impl Compute {
         }
     }
 
-    /// Gives what the next minibatch computes with the parameters Adam has just written (the
-    /// actor's with its `log σ`, then the critic's): the actor and the critic themselves, or
-    /// their `f32` copies and the policy's `log σ`, in which case the `f64` networks take theirs
-    /// after the epochs.
-    fn follow(
+    /// One Adam step on (θ, φ), split where the actor's parameters (with its `log σ`) end: on
+    /// one thread each, a network's part is updated, checked finite and given to what the next
+    /// minibatch computes with — the actor and the critic themselves, or their `f32` copies and
+    /// the policy's `log σ` (the `f64` networks then take theirs after the epochs). Returns
+    /// whether every new parameter is finite (a part that is not is given to no network).
+    fn adam_step(
         &mut self,
+        adam: &mut Adam,
         policy: &mut MlpPolicy,
         value: &mut ValueFunction,
-        params: &[f64],
-    ) -> Result<()> {
-        match self {
-            Compute::F64 => write_actor_critic(policy, value, params),
+        params: &mut [f64],
+        grad: &[f64],
+    ) -> Result<bool> {
+        let n_pi = policy.n_params();
+        let (actor_ok, critic_ok) = match self {
+            Compute::F64 => adam.step_split(
+                params,
+                grad,
+                n_pi,
+                |p| take_if_finite(p, |p| policy.set_params_from_slice(p)),
+                |p| take_if_finite(p, |p| value.net.set_params_from_f64(p)),
+            ),
             Compute::F32 { actor, critic } => {
-                let (n_net, n_pi) = (actor.n_params(), policy.n_params());
-                actor.set_params_from_f64(&params[..n_net])?;
-                policy.set_head_params_from_slice(&params[n_net..n_pi])?;
-                critic.set_params_from_f64(&params[n_pi..])
+                let n_net = actor.n_params();
+                adam.step_split(
+                    params,
+                    grad,
+                    n_pi,
+                    |p| {
+                        take_if_finite(p, |p| {
+                            actor.set_params_from_f64(&p[..n_net])?;
+                            policy.set_head_params_from_slice(&p[n_net..])
+                        })
+                    },
+                    |p| take_if_finite(p, |p| critic.set_params_from_f64(p)),
+                )
             }
-        }
+        };
+        Ok(actor_ok? && critic_ok?)
     }
+}
+
+/// `take(p)` if every entry of `p` is finite; whether it was.
+fn take_if_finite(p: &[f64], take: impl FnOnce(&[f64]) -> Result<()>) -> Result<bool> {
+    if !all_finite(p) {
+        return Ok(false);
+    }
+    take(p)?;
+    Ok(true)
 }
 
 /// Writes the flat parameters of the actor (with its `log σ`) and then the critic into them.
@@ -431,15 +460,14 @@ impl Ppo {
                 if let Some(max) = config.max_grad_norm {
                     clip_grad_norm(&mut grad, max);
                 }
-                s.adam.step(&mut params, &grad);
-                if !all_finite(params.as_slice()) {
+                let (p, g) = (params.as_mut_slice(), grad.as_slice());
+                let (policy, value) = (&mut s.policy, &mut s.value);
+                if !self.compute.adam_step(&mut s.adam, policy, value, p, g)? {
                     return Err(Error::NonFinite {
                         quantity: "parameter".into(),
                         iteration,
                     });
                 }
-                self.compute
-                    .follow(&mut s.policy, &mut s.value, params.as_slice())?;
             }
             if config.target_kl.is_some_and(|kl| stats.approx_kl() > kl) {
                 break;
