@@ -149,7 +149,24 @@ fn quiet_broken_pipe() {
 #[cfg(not(unix))]
 fn quiet_broken_pipe() {}
 
+/// glibc's `free` hands the top of the heap back to the OS as soon as 128 KiB of it is free,
+/// and serves blocks from 128 KiB up with fresh `mmap`s: a loop that allocates and frees a few
+/// hundred KiB per step (PPO's minibatches, the figures' training runs) faults the same pages in
+/// again every time — 99,000 page faults, a tenth of an `f32` PPO run on CartPole. The command
+/// line keeps up to 64 MiB of freed heap and takes blocks below 32 MiB from it. Results do not
+/// change; only where the memory comes from.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `mallopt` only sets two of glibc's allocator parameters, before any other thread
+    // exists.
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+    }
+}
+
 fn main() -> ExitCode {
+    keep_freed_memory();
     quiet_broken_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
