@@ -233,15 +233,31 @@ impl MlpPolicy {
     /// [`MlpPolicy::dists`] with `net` in place of the policy's own network: the same network
     /// in another precision ([`Mlp::cast`]), whose outputs the head reads in `f64`.
     pub fn dists_on<T: Real>(&self, net: &Mlp<T>, obs: &DMatrix<T>) -> Vec<ActionDist> {
+        let mut dists = Vec::with_capacity(obs.ncols());
+        self.dists_into_on(net, obs, &mut dists);
+        dists
+    }
+
+    /// [`MlpPolicy::dists_on`] into `dists`, which ends with one distribution per column of
+    /// `obs`: each one already there is refilled in place, its storage reused, so that a loop
+    /// calling it again and again (the acting steps of a rollout) allocates nothing.
+    pub fn dists_into_on<T: Real>(
+        &self,
+        net: &Mlp<T>,
+        obs: &DMatrix<T>,
+        dists: &mut Vec<ActionDist>,
+    ) {
         let out = net.forward(obs);
+        dists.truncate(out.ncols());
         let mut out64 = Vec::with_capacity(out.nrows());
-        out.column_iter()
-            .map(|c| {
-                out64.clear();
-                out64.extend(c.iter().map(|v| v.cast_to_f64()));
-                self.dist_from_output(&out64)
-            })
-            .collect()
+        for (i, c) in out.column_iter().enumerate() {
+            out64.clear();
+            out64.extend(c.iter().map(|v| v.cast_to_f64()));
+            match dists.get_mut(i) {
+                Some(d) => self.refill_dist(&out64, d),
+                None => dists.push(self.dist_from_output(&out64)),
+            }
+        }
     }
 
     /// `log π(a_i|s_i)` for every column of `obs` and its action.

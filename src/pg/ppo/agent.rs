@@ -69,11 +69,13 @@ impl Compute {
         }
     }
 
-    /// `π(·|s)` for every column of `obs`.
-    fn dists(&self, policy: &MlpPolicy, obs: &DMatrix<f64>) -> Vec<ActionDist> {
+    /// `π(·|s)` for every column of `obs`, into `dists` ([`MlpPolicy::dists_into_on`]).
+    fn dists(&self, policy: &MlpPolicy, obs: &DMatrix<f64>, dists: &mut Vec<ActionDist>) {
         match self {
-            Compute::F64 => policy.dists(obs),
-            Compute::F32 { actor, .. } => policy.dists_on(actor, &obs.map(|v| v as f32)),
+            Compute::F64 => policy.dists_into_on(&policy.net, obs, dists),
+            Compute::F32 { actor, .. } => {
+                policy.dists_into_on(actor, &obs.map(|v| v as f32), dists)
+            }
         }
     }
 
@@ -166,11 +168,14 @@ fn write_actor_critic(
 }
 
 /// What one rollout step reuses instead of allocating: the observations the networks see, the
-/// actions drawn, and what the envs report.
+/// distributions and actions drawn, and what the envs report; and the updated policy's
+/// distributions over the batch, for its KL.
 struct RolloutScratch {
     obs: DMatrix<f64>,
+    dists: Vec<ActionDist>,
     actions: Vec<Action>,
     step: VecStep,
+    batch_dists: Vec<ActionDist>,
 }
 
 /// Reinitializes every layer with Gaussian `N(0, 1/fan_in)` weights and zero biases (the
@@ -250,8 +255,10 @@ impl Ppo {
         };
         let scratch = RolloutScratch {
             obs: DMatrix::zeros(obs_dim, state.config.num_envs),
+            dists: Vec::with_capacity(state.config.num_envs),
             actions: Vec::with_capacity(state.config.num_envs),
             step: VecStep::default(),
+            batch_dists: Vec::new(),
         };
         let compute = Compute::new(state.config.precision, &state.policy, &state.value);
         Ppo {
@@ -349,6 +356,7 @@ impl Ppo {
         let s = &mut self.state;
         let buf = &mut self.buffer;
         let (obs, step) = (&mut self.scratch.obs, &mut self.scratch.step);
+        let dists = &mut self.scratch.dists;
         let (mut finished_returns, mut finished_lengths) = (Vec::new(), Vec::new());
         buf.truncated_finals.clear();
         for t in 0..buf.n_steps {
@@ -358,7 +366,7 @@ impl Ppo {
                 obs.column_iter_mut()
                     .for_each(|mut c| norm.apply_in_place(c.as_mut_slice()));
             }
-            let dists = self.compute.dists(&s.policy, obs);
+            self.compute.dists(&s.policy, obs, dists);
             let acts = &mut self.scratch.actions;
             acts.clear();
             acts.extend(dists.iter().map(|d| d.sample(&mut s.rng)));
@@ -367,11 +375,13 @@ impl Ppo {
                 .reward_scale
                 .as_mut()
                 .map(|rs| rs.scale(&step.rewards, &step.terminated));
-            for (e, dist) in dists.into_iter().enumerate() {
+            for (e, dist) in dists.iter_mut().enumerate() {
                 let k = buf.index(e, t);
                 buf.obs.set_column(k, &obs.column(e));
                 buf.log_probs[k] = dist.log_prob(&acts[e]);
-                buf.old_dists[k] = dist;
+                // The buffer keeps this step's distribution; the one it held (the last
+                // rollout's) is refilled at the next step, so no step allocates one.
+                std::mem::swap(&mut buf.old_dists[k], dist);
                 buf.actions[k] = acts[e].clone();
                 buf.rewards[k] = learned.as_ref().map_or(step.rewards[e], |r| r[e]);
                 buf.ends[k] = step.done(e);
@@ -485,13 +495,10 @@ impl Ppo {
     /// Returns `d` and the β this update used (NaN for the clipped objective).
     fn adapt_beta(&mut self) -> (f64, f64) {
         let s = &mut self.state;
-        let kls: Vec<f64> = self
-            .compute
-            .dists(&s.policy, &self.buffer.obs)
-            .iter()
-            .zip(&self.buffer.old_dists)
-            .map(|(new, old)| old.kl(new))
-            .collect();
+        let new = &mut self.scratch.batch_dists;
+        self.compute.dists(&s.policy, &self.buffer.obs, new);
+        let old = &self.buffer.old_dists;
+        let kls: Vec<f64> = new.iter().zip(old).map(|(new, old)| old.kl(new)).collect();
         let d = stats::mean(&kls);
         if s.config.objective == PolicyObjective::Clipped {
             return (d, f64::NAN);
