@@ -41,6 +41,22 @@ impl VecStep {
         self.terminated[i] || self.truncated[i]
     }
 
+    /// The last observation of copy `i`'s episode if it was truncated (not terminated) in this
+    /// step: the state a truncated episode's return is bootstrapped from. `None` otherwise.
+    pub fn truncated_final_obs(&self, i: usize) -> Result<Option<&[f64]>> {
+        if !self.truncated[i] || self.terminated[i] {
+            return Ok(None);
+        }
+        match &self.final_obs[i] {
+            Some(obs) => Ok(Some(obs)),
+            None => Err(Error::invalid(
+                "final_obs",
+                "missing",
+                "a finished episode keeps its last observation",
+            )),
+        }
+    }
+
     /// Gives every field `n` entries (no allocation once it has had them).
     #[inline]
     fn fit(&mut self, n: usize) {

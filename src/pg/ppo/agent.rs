@@ -379,8 +379,7 @@ impl Ppo {
                 let k = buf.index(e, t);
                 buf.obs.set_column(k, &obs.column(e));
                 buf.log_probs[k] = dist.log_prob(&acts[e]);
-                // The buffer keeps this step's distribution; the one it held (the last
-                // rollout's) is refilled at the next step, so no step allocates one.
+                // The buffer keeps this distribution; its old one is refilled at the next step.
                 std::mem::swap(&mut buf.old_dists[k], dist);
                 buf.actions[k] = acts[e].clone();
                 buf.rewards[k] = learned.as_ref().map_or(step.rewards[e], |r| r[e]);
@@ -394,15 +393,8 @@ impl Ppo {
                     s.episode_return[e] = 0.0;
                     s.episode_length[e] = 0;
                 }
-                if step.truncated[e] && !step.terminated[e] {
-                    let last = step.final_obs[e].clone().ok_or_else(|| {
-                        Error::invalid(
-                            "final_obs",
-                            "missing",
-                            "a finished episode keeps its last observation",
-                        )
-                    })?;
-                    buf.truncated_finals.push((k, last));
+                if let Some(last) = step.truncated_final_obs(e)? {
+                    buf.truncated_finals.push((k, last.to_vec()));
                 }
             }
         }
